@@ -1,0 +1,47 @@
+# predictive_ik configuration: the single source of every number (SI units).
+# ROS 2 parameter layout; the ROS-free core reads the same file through predictive_ik.config.
+predictive_ik:
+  ros__parameters:
+    robot:
+      urdf: iiwa14_on_planar_arm.urdf      # file in predictive_ik/robot/urdf, or an absolute path
+      joints: [planar_1, planar_2, iiwa_1, iiwa_2, iiwa_3, iiwa_4, iiwa_5, iiwa_6, iiwa_7]
+      task_frame: tcp
+      secondary_frame: elbow
+      # Paper, Section IV: symmetric limits Q_max = -Q_min, Qd_max = -Qd_min, +-12 rad/s^2.
+      q_max: [3.00, 3.00, 2.96, 2.09, 2.96, 2.09, 2.96, 2.09, 3.05]          # [rad]
+      qd_max: [1.48, 1.48, 1.48, 1.48, 1.74, 1.30, 2.26, 2.35, 2.35]         # [rad/s]
+      qdd_max: [12.0, 12.0, 12.0, 12.0, 12.0, 12.0, 12.0, 12.0, 12.0]        # [rad/s^2]
+      qddd_max: [500.0, 500.0, 500.0, 500.0, 500.0, 500.0, 500.0, 500.0, 500.0]  # [rad/s^3], r = 3
+      # Home: elbow-up configuration used by the sim and as the static-IK seed.
+      q_home: [0.0, 0.0, 0.0, -0.6, 0.0, 1.2, 0.0, -0.6, 0.0]                  # [rad]
+    ik:
+      method: predictive          # predictive | local
+      period: 0.001               # T [s]
+      order: 2                    # r: 1 velocity, 2 acceleration, 3 jerk
+      horizon: 0.1                # tau_p [s]
+      instants: 3                 # p = c, placed by (16)
+      formulation: hierarchical   # hierarchical (20) | weighted (21)
+      weights: [1.0e6, 1.0e3, 10.0]   # lambda_1..3 of (21)
+      clik_gain: 200.0            # K = k I of (19) [1/s]
+      task_dim: 3                 # m: 3 position, 6 pose
+      secondary_task: elbow_height  # elbow_height | joint_range | minimum_norm | none
+      viability_rho: 1.0          # |rho| = viability_rho * |Qdd| in (23)-(24)
+      hierarchy_tolerance: 1.0e-6 # how far a later level may move an earlier level's optimum
+      smoothing: 1.0e-4           # weight of the last, move-determining level (see core/qp docs)
+    solver:
+      backend: osqp               # osqp | daqp
+      eps_abs: 1.0e-5
+      eps_rel: 1.0e-5
+      max_iter: 4000
+      time_limit: 0.0008          # soft limit per solve [s] (OSQP time_limit), 0 = none
+      polishing: true
+      warm_starting: true
+    sim:
+      timestep: 0.001             # MuJoCo step [s]
+      outer_bandwidth: 4.0        # P position loop [Hz]
+      inner_bandwidth: 11.0       # PI velocity loop [Hz]
+      tau_max: [800.0, 500.0, 320.0, 320.0, 176.0, 176.0, 110.0, 40.0, 40.0]  # [N m]
+      payload_mass: 0.0           # extra mass at the TCP, unknown to the controller [kg]
+      inertia_error: 0.0          # relative error of the controller's M(q) [-]
+      position_noise: 0.0         # std of measured q noise [rad]
+      velocity_noise: 0.0         # std of measured qd noise [rad/s]

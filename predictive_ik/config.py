@@ -1,0 +1,244 @@
+"""Typed configuration loaded from a ``ros__parameters`` YAML file (default: config/).
+
+Every number of the package lives in ``config/predictive_ik.yaml``; this module maps it onto
+frozen dataclasses and validates it, naming the field and the value of anything out of range.
+"""
+from dataclasses import dataclass, field, fields, replace
+import os
+from pathlib import Path
+from typing import Any, Mapping, Optional, Tuple
+
+import numpy as np
+import yaml
+
+from predictive_ik.errors import ConfigError
+
+PACKAGE_DIR = Path(__file__).resolve().parent
+_SOURCE_CONFIG = PACKAGE_DIR.parent / 'config' / 'predictive_ik.yaml'
+
+
+def default_config_path() -> Path:
+    """The packaged config: the source tree's, else the ament share folder's."""
+    if _SOURCE_CONFIG.is_file():
+        return _SOURCE_CONFIG
+    try:
+        from ament_index_python.packages import get_package_share_directory
+        return Path(get_package_share_directory('predictive_ik')) / 'config' / 'predictive_ik.yaml'
+    except Exception:  # noqa: BLE001 - no ament index: fall back to the source path
+        return _SOURCE_CONFIG
+
+
+def _vec(name: str, value: Any, n: Optional[int] = None) -> np.ndarray:
+    arr = np.asarray(value, dtype=float).reshape(-1)
+    if n is not None and arr.size != n:
+        raise ConfigError(f'{name} must have {n} entries, got {arr.size}: {value!r}')
+    if not np.all(np.isfinite(arr)):
+        raise ConfigError(f'{name} must be finite, got {value!r}')
+    arr.setflags(write=False)
+    return arr
+
+
+def _positive(name: str, value: float) -> float:
+    if not (np.isfinite(value) and value > 0.0):
+        raise ConfigError(f'{name} must be > 0, got {value!r}')
+    return float(value)
+
+
+def _choice(name: str, value: str, options: Tuple[str, ...]) -> str:
+    if value not in options:
+        raise ConfigError(f'{name} must be one of {options}, got {value!r}')
+    return value
+
+
+@dataclass(frozen=True)
+class RobotConfig:
+    """Which robot, which frames and which limits (symmetric: Q_min = -Q_max, ...)."""
+
+    urdf: str
+    joints: Tuple[str, ...]
+    task_frame: str
+    secondary_frame: Optional[str]
+    q_max: np.ndarray
+    qd_max: np.ndarray
+    qdd_max: np.ndarray
+    qddd_max: np.ndarray
+    q_home: np.ndarray
+    q_min: np.ndarray = field(default=None)
+
+    def __post_init__(self):
+        n = len(self.joints)
+        if n == 0:
+            raise ConfigError('robot.joints must name at least one joint, got []')
+        object.__setattr__(self, 'joints', tuple(self.joints))
+        for name in ('q_max', 'qd_max', 'qdd_max', 'qddd_max', 'q_home'):
+            object.__setattr__(self, name, _vec(f'robot.{name}', getattr(self, name), n))
+        q_min = -self.q_max if self.q_min is None else _vec('robot.q_min', self.q_min, n)
+        object.__setattr__(self, 'q_min', q_min)
+        for name in ('qd_max', 'qdd_max', 'qddd_max'):
+            bad = np.flatnonzero(getattr(self, name) <= 0.0)
+            if bad.size:
+                raise ConfigError(f'robot.{name}[{bad[0]}] must be > 0, '
+                                  f'got {getattr(self, name)[bad[0]]}')
+        bad = np.flatnonzero(self.q_min >= self.q_max)
+        if bad.size:
+            raise ConfigError(f'robot.q_min[{bad[0]}] must be below q_max, got {self.q_min[bad[0]]}')
+        bad = np.flatnonzero((self.q_home < self.q_min) | (self.q_home > self.q_max))
+        if bad.size:
+            raise ConfigError(f'robot.q_home[{bad[0]}] is outside the limits: {self.q_home[bad[0]]}')
+
+    @property
+    def n(self) -> int:
+        """Number of joints."""
+        return len(self.joints)
+
+    def urdf_path(self) -> Path:
+        """The URDF file: absolute, or relative to predictive_ik/robot/urdf."""
+        p = Path(os.path.expanduser(self.urdf))
+        return p if p.is_absolute() else PACKAGE_DIR / 'robot' / 'urdf' / p
+
+
+@dataclass(frozen=True)
+class IKConfig:
+    """The IK law: method, order r, horizon, formulation (20)/(21), weights, CLIK gain (19)."""
+
+    method: str = 'predictive'
+    period: float = 1e-3
+    order: int = 2
+    horizon: float = 0.1
+    instants: int = 3
+    formulation: str = 'hierarchical'
+    weights: Tuple[float, float, float] = (1e6, 1e3, 10.0)
+    clik_gain: float = 200.0
+    task_dim: int = 3
+    secondary_task: str = 'elbow_height'
+    viability_rho: float = 1.0
+    hierarchy_tolerance: float = 1e-6
+    smoothing: float = 1e-4
+
+    def __post_init__(self):
+        _choice('ik.method', self.method, ('predictive', 'local'))
+        _choice('ik.formulation', self.formulation, ('hierarchical', 'weighted'))
+        _choice('ik.secondary_task', self.secondary_task,
+                ('elbow_height', 'joint_range', 'minimum_norm', 'none'))
+        if self.order not in (1, 2, 3):
+            raise ConfigError(f'ik.order must be 1, 2 or 3, got {self.order!r}')
+        if self.task_dim not in (3, 6):
+            raise ConfigError(f'ik.task_dim must be 3 or 6, got {self.task_dim!r}')
+        if not (isinstance(self.instants, int) and self.instants >= 1):
+            raise ConfigError(f'ik.instants must be an integer >= 1, got {self.instants!r}')
+        _positive('ik.period', self.period)
+        _positive('ik.horizon', self.horizon)
+        if self.horizon < self.period:
+            raise ConfigError(f'ik.horizon must be >= ik.period, got {self.horizon!r}')
+        w = tuple(float(x) for x in self.weights)
+        if len(w) != 3 or min(w) <= 0.0:
+            raise ConfigError(f'ik.weights must be three positive numbers, got {self.weights!r}')
+        object.__setattr__(self, 'weights', w)
+        if self.clik_gain < 0.0 or not np.isfinite(self.clik_gain):
+            raise ConfigError(f'ik.clik_gain must be >= 0, got {self.clik_gain!r}')
+        if not 0.0 < self.viability_rho <= 1.0:
+            raise ConfigError(f'ik.viability_rho must be in (0, 1], got {self.viability_rho!r}')
+        _positive('ik.hierarchy_tolerance', self.hierarchy_tolerance)
+        if self.smoothing < 0.0:
+            raise ConfigError(f'ik.smoothing must be >= 0, got {self.smoothing!r}')
+
+
+@dataclass(frozen=True)
+class SolverConfig:
+    """QP back end and its settings."""
+
+    backend: str = 'osqp'
+    eps_abs: float = 1e-5
+    eps_rel: float = 1e-5
+    max_iter: int = 4000
+    time_limit: float = 8e-4
+    polishing: bool = True
+    warm_starting: bool = True
+
+    def __post_init__(self):
+        _choice('solver.backend', self.backend, ('osqp', 'daqp'))
+        _positive('solver.eps_abs', self.eps_abs)
+        _positive('solver.eps_rel', self.eps_rel)
+        if self.max_iter < 1:
+            raise ConfigError(f'solver.max_iter must be >= 1, got {self.max_iter!r}')
+        if self.time_limit < 0.0:
+            raise ConfigError(f'solver.time_limit must be >= 0, got {self.time_limit!r}')
+
+
+@dataclass(frozen=True)
+class SimConfig:
+    """MuJoCo plant and P-PI torque loop (Section IV)."""
+
+    timestep: float = 1e-3
+    outer_bandwidth: float = 4.0
+    inner_bandwidth: float = 11.0
+    tau_max: Tuple[float, ...] = ()
+    payload_mass: float = 0.0
+    inertia_error: float = 0.0
+    position_noise: float = 0.0
+    velocity_noise: float = 0.0
+
+    def __post_init__(self):
+        _positive('sim.timestep', self.timestep)
+        _positive('sim.outer_bandwidth', self.outer_bandwidth)
+        _positive('sim.inner_bandwidth', self.inner_bandwidth)
+        object.__setattr__(self, 'tau_max', _vec('sim.tau_max', self.tau_max))
+        for name in ('payload_mass', 'position_noise', 'velocity_noise'):
+            if getattr(self, name) < 0.0:
+                raise ConfigError(f'sim.{name} must be >= 0, got {getattr(self, name)!r}')
+
+
+@dataclass(frozen=True)
+class Config:
+    """Everything in one file."""
+
+    robot: RobotConfig
+    ik: IKConfig
+    solver: SolverConfig
+    sim: SimConfig
+
+    def with_ik(self, **changes) -> 'Config':
+        """A copy with some ik fields changed (validated)."""
+        return replace(self, ik=replace(self.ik, **changes))
+
+    def with_solver(self, **changes) -> 'Config':
+        """A copy with some solver fields changed (validated)."""
+        return replace(self, solver=replace(self.solver, **changes))
+
+
+def _section(cls, data: Mapping[str, Any], name: str):
+    known = {f.name for f in fields(cls)}
+    unknown = sorted(set(data) - known)
+    if unknown:
+        raise ConfigError(f'unknown field {name}.{unknown[0]} = {data[unknown[0]]!r}')
+    try:
+        return cls(**data)
+    except TypeError as exc:
+        raise ConfigError(f'{name}: {exc}') from exc
+
+
+def parameters_from_yaml(path) -> Mapping[str, Any]:
+    """The ``ros__parameters`` mapping of the first node in a ROS 2 parameter file."""
+    with open(path, encoding='utf-8') as f:
+        doc = yaml.safe_load(f) or {}
+    for node in doc.values():
+        if isinstance(node, Mapping) and 'ros__parameters' in node:
+            return node['ros__parameters']
+    raise ConfigError(f'{path}: no ros__parameters section')
+
+
+def config_from_parameters(params: Mapping[str, Any]) -> Config:
+    """Build a validated Config from a nested parameter mapping."""
+    sections = {'robot': RobotConfig, 'ik': IKConfig, 'solver': SolverConfig, 'sim': SimConfig}
+    unknown = sorted(set(params) - set(sections))
+    if unknown:
+        raise ConfigError(f'unknown section {unknown[0]!r} in the parameters')
+    if 'robot' not in params:
+        raise ConfigError('the parameters have no robot section')
+    return Config(**{name: _section(cls, dict(params.get(name, {})), name)
+                     for name, cls in sections.items()})
+
+
+def load_config(path=None) -> Config:
+    """Load and validate a config file (default: the packaged config/predictive_ik.yaml)."""
+    return config_from_parameters(parameters_from_yaml(path or default_config_path()))

@@ -1,0 +1,1 @@
+"""predictive_ik.core."""
