@@ -39,7 +39,7 @@ class RecordNode(Node):
         super().__init__(NODE_NAME, **node_kwargs)
         self.bag = BagWriter(bag_path, storage=storage)
         self._pending = {self.resolve_topic_name(t) for t in topics}
-        self._subscriptions: Dict[str, object] = {}
+        self._recorders: Dict[str, object] = {}
         self.done = False
         self._stop_timer = None
         self._discovery = self.create_timer(DISCOVERY_PERIOD, self._discover)
@@ -51,7 +51,7 @@ class RecordNode(Node):
     @property
     def recorded_topics(self):
         """Topics subscribed so far."""
-        return sorted(self._subscriptions)
+        return sorted(self._recorders)
 
     def _discover(self) -> None:
         if not self._pending or self.done:
@@ -85,7 +85,7 @@ class RecordNode(Node):
             if not self.done:
                 self.bag.write(topic, clock.now().nanoseconds, raw)
 
-        self._subscriptions[name] = self.create_subscription(
+        self._recorders[name] = self.create_subscription(
             message_class(msgtype), name, callback,
             qos_profile(RECORD_DEPTH, reliable=not best_effort, transient_local=latched),
             raw=True)
