@@ -1,0 +1,148 @@
+"""Base class of the geometric paths p(l), parameterised by arc length l in [0, L] [m].
+
+A geometric path is the spatial part of the task of Section IV; the timing law (27) turns it into
+the trajectory x(sigma) = p(L eta(sigma)) (see :mod:`predictive_ik.paths.trajectory`).
+Every path gives, at arc length l:
+
+- the point p(l) [m],
+- the unit tangent p'(l) = dp/dl [-],
+- the curvature vector p''(l) = d^2p/dl^2 [1/m] (normal to the tangent, norm = curvature).
+
+Arc lengths outside [0, L] are clamped to the nearest end.
+
+Besides arc length, each path has a *native* parameter u (the circle: l itself, the sine: the
+fraction of the chord, the spline: chord length) in which it can be evaluated cheaply; the
+closest-point search (:mod:`predictive_ik.paths.distance`) minimises in u, so that it never has
+to invert the arc-length map.
+"""
+import abc
+from typing import Dict, Optional, Tuple
+
+import numpy as np
+
+# Paper, Section IV: "each path parameter perturbed by a uniform random number in
+# [-0.05, 0.05] m".
+PERTURBATION_AMPLITUDE = 0.05  # [m]
+
+
+class Scratch:
+    """Work arrays reused across calls (grown on demand), so that hot paths do not allocate.
+
+    Not thread-safe: an object owning a ``Scratch`` must be used by one thread at a time.
+    """
+
+    def __init__(self, capacity: int = 8):
+        self._capacity = int(capacity)
+        self._buffers: Dict[Tuple[str, int], np.ndarray] = {}
+
+    def get(self, name: str, k: int, width: int = 0) -> np.ndarray:
+        """A view of shape (k,) (``width`` 0) or (k, width) of the work array ``name``."""
+        key = (name, width)
+        buf = self._buffers.get(key)
+        if buf is None or buf.shape[0] < k:
+            self._capacity = max(self._capacity, k)
+            shape = (self._capacity,) if width == 0 else (self._capacity, width)
+            buf = np.zeros(shape)
+            self._buffers[key] = buf
+        return buf[:k]
+
+
+class GeometricPath(abc.ABC):
+    """A C^2 curve in R^3 parameterised by its arc length l in [0, L] [m]."""
+
+    # ------------------------------------------------------------------ to implement
+    @property
+    @abc.abstractmethod
+    def length(self) -> float:
+        """Total arc length L [m]."""
+
+    @abc.abstractmethod
+    def evaluate_into(self, ells: np.ndarray, out_p: np.ndarray,
+                      out_t: Optional[np.ndarray] = None,
+                      out_k: Optional[np.ndarray] = None) -> None:
+        """Write p(l), p'(l), p''(l) at the arc lengths ``ells`` (k,) [m] into (k, 3) arrays.
+
+        Arc lengths are clamped to [0, L]. ``out_t`` / ``out_k`` may be None (not computed).
+        """
+
+    @abc.abstractmethod
+    def perturbed(self, rng: np.random.Generator,
+                  amplitude: float = PERTURBATION_AMPLITUDE) -> 'GeometricPath':
+        """A copy whose every metric parameter is shifted by U(-amplitude, amplitude) [m]."""
+
+    @abc.abstractmethod
+    def parameters(self) -> dict:
+        """The constructor arguments (plain floats/lists): ``type(self)(**parameters())``."""
+
+    # ------------------------------------------------------------------ native parameter
+    def native_range(self) -> Tuple[float, float]:
+        """Range [u0, u1] of the native parameter (default: arc length itself)."""
+        return 0.0, self.length
+
+    def native_evaluate(self, u: np.ndarray, out_p: np.ndarray,
+                        out_d1: Optional[np.ndarray] = None,
+                        out_d2: Optional[np.ndarray] = None) -> None:
+        """p(u), dp/du, d^2p/du^2 at native parameters ``u`` (k,), into (k, 3) arrays."""
+        self.evaluate_into(u, out_p, out_d1, out_d2)
+
+    def native_of_ell(self, ells: np.ndarray) -> np.ndarray:
+        """Native parameter at the arc lengths ``ells`` [m] (default: identity)."""
+        return np.clip(np.asarray(ells, dtype=float), 0.0, self.length)
+
+    def ell_of_native(self, u: np.ndarray) -> np.ndarray:
+        """Arc length [m] at the native parameters ``u`` (default: identity)."""
+        return np.clip(np.asarray(u, dtype=float), 0.0, self.length)
+
+    def exact_distance(self, X: np.ndarray) -> Optional[np.ndarray]:
+        """Closed-form distance [m] of the points X (N, 3) to the path, or None if not known."""
+        return None
+
+    # ------------------------------------------------------------------ conveniences
+    def _eval(self, ells, which: int) -> np.ndarray:
+        ells = np.atleast_1d(np.asarray(ells, dtype=float))
+        if ells.ndim != 1:
+            ells = ells.reshape(-1)
+        k = ells.shape[0]
+        p = np.empty((k, 3))
+        t = np.empty((k, 3)) if which >= 1 else None
+        kv = np.empty((k, 3)) if which >= 2 else None
+        self.evaluate_into(ells, p, t, kv)
+        return (p, t, kv)[which]
+
+    def points(self, ells) -> np.ndarray:
+        """Points p(l) (k, 3) [m] at the arc lengths ``ells`` (k,) [m]."""
+        return self._eval(ells, 0)
+
+    def tangents(self, ells) -> np.ndarray:
+        """Unit tangents dp/dl (k, 3) at the arc lengths ``ells`` (k,) [m]."""
+        return self._eval(ells, 1)
+
+    def curvature_vectors(self, ells) -> np.ndarray:
+        """Curvature vectors d^2p/dl^2 (k, 3) [1/m] at the arc lengths ``ells`` (k,) [m]."""
+        return self._eval(ells, 2)
+
+    def point(self, ell: float) -> np.ndarray:
+        """Point p(l) (3,) [m] at arc length ``ell`` [m]."""
+        return self.points([ell])[0]
+
+    def tangent(self, ell: float) -> np.ndarray:
+        """Unit tangent dp/dl (3,) at arc length ``ell`` [m]."""
+        return self.tangents([ell])[0]
+
+    def curvature_vector(self, ell: float) -> np.ndarray:
+        """Curvature vector d^2p/dl^2 (3,) [1/m] at arc length ``ell`` [m]."""
+        return self.curvature_vectors([ell])[0]
+
+    @property
+    def start(self) -> np.ndarray:
+        """First point p(0) (3,) [m]."""
+        return self.point(0.0)
+
+    @property
+    def end(self) -> np.ndarray:
+        """Last point p(L) (3,) [m]."""
+        return self.point(self.length)
+
+    def __repr__(self) -> str:
+        args = ', '.join(f'{k}={v!r}' for k, v in self.parameters().items())
+        return f'{type(self).__name__}({args})'

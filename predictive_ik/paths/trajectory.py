@@ -1,0 +1,124 @@
+"""Desired task x(sigma): a geometric path traversed with the timing law (27)."""
+from typing import Optional, Tuple
+
+import numpy as np
+
+from predictive_ik.errors import InputError
+from predictive_ik.paths.geometric import GeometricPath, Scratch
+from predictive_ik.paths.timing import TimingLaw
+
+
+class Trajectory:
+    """x(sigma) = p(L eta(sigma)) for the nominal time sigma [s] (Section IV, (27)).
+
+    With l = L eta(sigma), the nominal-time derivatives are
+
+        x'(sigma)  = p'(l) L eta'(sigma)                                   [m/s]
+        x''(sigma) = p''(l) (L eta'(sigma))^2 + p'(l) L eta''(sigma)       [m/s^2]
+
+    Before sigma = 0 the task rests at the start, after T_tot at the end (zero derivatives).
+    The scaling s of the IK stretches sigma, not this object.
+
+    Args:
+        path: the geometric path p(l).
+        t_tot: nominal duration T_tot > 0 [s].
+    """
+
+    def __init__(self, path: GeometricPath, t_tot: float):
+        if not isinstance(path, GeometricPath):
+            raise InputError(f'path must be a GeometricPath, got {type(path).__name__}')
+        self._path = path
+        self._timing = TimingLaw(t_tot)
+        self._L = float(path.length)
+        self._scratch = Scratch()
+
+    @property
+    def path(self) -> GeometricPath:
+        """The geometric path."""
+        return self._path
+
+    @property
+    def timing(self) -> TimingLaw:
+        """The timing law (27)."""
+        return self._timing
+
+    @property
+    def duration(self) -> float:
+        """Nominal duration T_tot [s]."""
+        return self._timing.t_tot
+
+    @property
+    def length(self) -> float:
+        """Path length L [m]."""
+        return self._L
+
+    def eta(self, sigma):
+        """eta(sigma) [-] of (27)."""
+        return self._timing.eta(sigma)
+
+    def deta(self, sigma):
+        """d eta / d sigma [1/s]; the paper's secondary task asks |d eta / d sigma| as the
+        desired elbow z velocity."""
+        return self._timing.deta(sigma)
+
+    def ddeta(self, sigma):
+        """d^2 eta / d sigma^2 [1/s^2]."""
+        return self._timing.ddeta(sigma)
+
+    def ell(self, sigma):
+        """Arc length l = L eta(sigma) [m]."""
+        return self._L * self._timing.eta(sigma)
+
+    def evaluate(self, sigmas: np.ndarray, out_x: np.ndarray, out_xd: np.ndarray,
+                 out_xdd: Optional[np.ndarray] = None) -> None:
+        """Write x, x', x'' at the nominal times ``sigmas`` (k,) [s] into (k, 3) arrays.
+
+        Hot path: nothing is returned and, for the circle, nothing is allocated (work arrays
+        are kept between calls, grown if k increases). Table-based paths (sine, spline)
+        allocate a few temporaries of size k (see :mod:`predictive_ik.paths.arclength`).
+        ``sigmas`` must be a float array of shape (k,); shapes are not re-checked here.
+        """
+        k = sigmas.shape[0]
+        eta = self._scratch.get('eta', k)
+        deta = self._scratch.get('deta', k)
+        self._timing.evaluate_into(sigmas, eta, deta,
+                                   self._scratch.get('ddeta', k) if out_xdd is not None
+                                   else None)
+        eta *= self._L          # l
+        deta *= self._L         # L eta'
+        self._path.evaluate_into(eta, out_x, out_xd, out_xdd)
+        if out_xdd is not None:
+            ddeta = self._scratch.get('ddeta', k)
+            ddeta *= self._L    # L eta''
+            tmp = self._scratch.get('tmp', k, 3)
+            np.multiply(deta, deta, out=eta)
+            out_xdd *= eta[:, None]
+            np.multiply(out_xd, ddeta[:, None], out=tmp)
+            out_xdd += tmp
+        out_xd *= deta[:, None]
+
+    def sample(self, sigmas) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(x, x', x'') at ``sigmas`` (k,) [s] as new (k, 3) arrays (off-line use)."""
+        sigmas = np.atleast_1d(np.asarray(sigmas, dtype=float)).reshape(-1)
+        k = sigmas.shape[0]
+        x, xd, xdd = np.empty((k, 3)), np.empty((k, 3)), np.empty((k, 3))
+        self.evaluate(sigmas, x, xd, xdd)
+        return x, xd, xdd
+
+    def x(self, sigma) -> np.ndarray:
+        """x(sigma) [m]: (3,) for a scalar sigma, else (k, 3)."""
+        out = self.sample(sigma)[0]
+        return out[0] if np.ndim(sigma) == 0 else out
+
+    def xd(self, sigma) -> np.ndarray:
+        """x'(sigma) [m/s]: (3,) for a scalar sigma, else (k, 3)."""
+        out = self.sample(sigma)[1]
+        return out[0] if np.ndim(sigma) == 0 else out
+
+    def xdd(self, sigma) -> np.ndarray:
+        """x''(sigma) [m/s^2]: (3,) for a scalar sigma, else (k, 3)."""
+        out = self.sample(sigma)[2]
+        return out[0] if np.ndim(sigma) == 0 else out
+
+    def __repr__(self) -> str:
+        return f'Trajectory({self._path!r}, t_tot={self.duration!r})'
