@@ -13,7 +13,7 @@ predictive_ik:
       qdd_max: [12.0, 12.0, 12.0, 12.0, 12.0, 12.0, 12.0, 12.0, 12.0]        # [rad/s^2]
       qddd_max: [500.0, 500.0, 500.0, 500.0, 500.0, 500.0, 500.0, 500.0, 500.0]  # [rad/s^3], r = 3
       # Home: elbow-up configuration used by the sim and as the static-IK seed.
-      q_home: [0.0, 0.0, 0.0, -0.6, 0.0, 1.2, 0.0, -0.6, 0.0]                  # [rad]
+      q_home: [0.0, 0.0, 0.0, -0.85, 0.0, 0.3, 0.0, -0.1, 0.0]                 # [rad]
     ik:
       method: predictive          # predictive | local
       period: 0.001               # T [s]
