@@ -1,0 +1,280 @@
+"""``sim_node`` (node ``mujoco_sim``): the MuJoCo robot under its P-PI loop, stepped at 1 kHz.
+
+Each tick (``sim.timestep``, 1 ms) steps :class:`predictive_ik.sim.MujocoPlant` once with the
+held joint reference and publishes:
+
+* ``joint_states`` (sensor_msgs/JointState, every tick): measured q [rad], qd [rad/s] and the
+  applied torque [N m] as effort, joints in URDF order;
+* ``mujoco_sim/tcp_pose`` (geometry_msgs/PoseStamped, every ``tcp_pose_decimation`` ticks):
+  the simulated TCP in frame ``frame_id``;
+* ``/clock`` (rosgraph_msgs/Clock, every tick) when ``publish_clock`` is true; header stamps
+  are then simulated time, otherwise the node clock.
+
+It subscribes ``predictive_ik/joint_command`` (trajectory_msgs/JointTrajectoryPoint: positions,
+velocities, accelerations = q_ref, qd_ref, qdd_ref, URDF order). The last command is held; once
+no command has arrived for ``command_timeout`` [s] its velocity and acceleration are zeroed so
+the robot holds the last position. Before the first command the reference is ``robot.q_home``.
+
+Pacing: with ``realtime_factor`` f > 0, a 1-period timer runs as many ticks as the wall clock
+(monotonic) asks for, ``floor(f * elapsed / timestep)`` in all; a backlog above
+``MAX_LAG_TICKS`` is dropped (logged) instead of being caught up. f = 0 steps as fast as the
+executor allows (use ``publish_clock`` and ``use_sim_time`` in the other nodes then).
+"""
+from dataclasses import replace
+import math
+import time
+from typing import Optional, Sequence
+
+from geometry_msgs.msg import PoseStamped
+import mujoco
+import numpy as np
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
+                                ParameterType, SetParametersResult)
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectoryPoint
+
+from predictive_ik.config import load_config
+from predictive_ik.errors import InputError, PredictiveIKError
+from predictive_ik.ros.conversions import (arrays_to_joint_state, ns_to_time,
+                                           trajectory_point_to_arrays)
+from predictive_ik.ros.runner import qos_profile, run
+from predictive_ik.ros.topics import CLOCK, JOINT_COMMAND, JOINT_STATES, TCP_POSE
+from predictive_ik.sim import robot_plant
+from predictive_ik.sim.plant import TCP_SITE
+
+NODE_NAME = 'mujoco_sim'
+NS_PER_S = 1_000_000_000
+#: Default real-time factor (1 = wall-clock pace) and its allowed range.
+REALTIME_FACTOR = 1.0
+REALTIME_FACTOR_MAX = 100.0
+#: TCP pose published every this many ticks (10 ticks of 1 ms = 100 Hz).
+TCP_POSE_DECIMATION = 10
+#: Hold-position fallback: zero qd_ref, qdd_ref after this long without a command [s]
+#: (50 IK periods of 1 ms: the IK node is clearly gone).
+COMMAND_TIMEOUT = 0.05
+#: Largest backlog [ticks] caught up at once; a longer stall is dropped, not replayed.
+MAX_LAG_TICKS = 100
+#: Ticks run per timer callback when realtime_factor = 0 (keeps the executor responsive).
+FAST_TICKS_PER_CALLBACK = 10
+#: Queue depths: commands and measurements are 1 kHz streams where only the newest matters.
+COMMAND_DEPTH = 10
+STATE_DEPTH = 10
+#: Frame of the TCP pose (the URDF's world).
+FRAME_ID = 'world'
+
+
+def _descriptor(description: str, ptype: int, lo=None, hi=None, read_only=False):
+    d = ParameterDescriptor(description=description, type=ptype, read_only=read_only)
+    if lo is not None and ptype == ParameterType.PARAMETER_DOUBLE:
+        d.floating_point_range = [FloatingPointRange(from_value=float(lo), to_value=float(hi),
+                                                     step=0.0)]
+    elif lo is not None and ptype == ParameterType.PARAMETER_INTEGER:
+        d.integer_range = [IntegerRange(from_value=int(lo), to_value=int(hi), step=1)]
+    return d
+
+
+_D, _I = ParameterType.PARAMETER_DOUBLE, ParameterType.PARAMETER_INTEGER
+_B, _S = ParameterType.PARAMETER_BOOL, ParameterType.PARAMETER_STRING
+#: Plant parameters mirrored from the ``sim`` section of the config (read-only: the plant is
+#: built once). name -> (description, lower bound, upper bound).
+SIM_PARAMETERS = {
+    'payload_mass': ('extra TCP mass unknown to the controller [kg]', 0.0, 100.0),
+    'inertia_error': ('relative error of the controller inertia M(q) [-]', -0.9, 10.0),
+    'position_noise': ('std of the measured q noise [rad]', 0.0, 1.0),
+    'velocity_noise': ('std of the measured qd noise [rad/s]', 0.0, 10.0),
+    'outer_bandwidth': ('P position loop bandwidth [Hz]', 0.01, 1000.0),
+    'inner_bandwidth': ('PI velocity loop bandwidth [Hz]', 0.01, 1000.0),
+}
+
+
+class SimNode(Node):
+    """The simulated robot as a ROS node (see the module docstring for topics and timing)."""
+
+    def __init__(self, **node_kwargs):
+        """Args:
+            node_kwargs: passed to ``rclpy.node.Node`` (context, namespace, parameter_overrides).
+        """
+        super().__init__(NODE_NAME, **node_kwargs)
+        config_file = self.declare_parameter(
+            'config_file', '', _descriptor('predictive_ik YAML file ("" = packaged config)', _S,
+                                           read_only=True)).value
+        config = load_config(config_file or None)
+        sim_overrides = {name: float(self.declare_parameter(
+            f'sim.{name}', float(getattr(config.sim, name)),
+            _descriptor(desc, _D, lo, hi, read_only=True)).value)
+            for name, (desc, lo, hi) in SIM_PARAMETERS.items()}
+        self.config = replace(config, sim=replace(config.sim, **sim_overrides))
+        seed = self.declare_parameter('seed', 0, _descriptor(
+            'seed of the measurement noise', _I, 0, 2 ** 31 - 1, read_only=True)).value
+        self._rtf = self.declare_parameter('realtime_factor', REALTIME_FACTOR, _descriptor(
+            'simulated / wall time, 0 = as fast as possible', _D, 0.0,
+            REALTIME_FACTOR_MAX)).value
+        self.publish_clock = self.declare_parameter('publish_clock', False, _descriptor(
+            'publish /clock and stamp with simulated time', _B, read_only=True)).value
+        self._decimation = self.declare_parameter(
+            'tcp_pose_decimation', TCP_POSE_DECIMATION,
+            _descriptor('publish the TCP pose every N ticks', _I, 1, 1000)).value
+        self._timeout = self.declare_parameter('command_timeout', COMMAND_TIMEOUT, _descriptor(
+            'zero qd_ref/qdd_ref after this long without command [s], 0 = never', _D, 0.0,
+            10.0)).value
+        self.frame_id = self.declare_parameter('frame_id', FRAME_ID, _descriptor(
+            'frame of the TCP pose', _S, read_only=True)).value
+
+        robot = self.config.robot
+        self.joint_names = robot.joints
+        self.n = robot.n
+        self.dt = self.config.sim.timestep
+        self.plant = robot_plant(self.config, q0=robot.q_home, seed=int(seed))
+        self._tcp_site = mujoco.mj_name2id(self.plant.model, mujoco.mjtObj.mjOBJ_SITE, TCP_SITE)
+        if self._tcp_site < 0:
+            raise InputError(f'the sim model has no site {TCP_SITE!r}')
+
+        # references held between commands, and a staging copy for validation
+        self.q_ref = robot.q_home.copy()
+        self.qd_ref = np.zeros(self.n)
+        self.qdd_ref = np.zeros(self.n)
+        self._stage = (np.zeros(self.n), np.zeros(self.n), np.zeros(self.n))
+        self._zero = np.zeros(self.n)
+        self.commands_received = 0
+        self.ticks = 0
+        self.failed = False
+        self._last_command_tick = None
+
+        # preallocated messages
+        self._js = JointState()
+        self._js.name = list(self.joint_names)
+        self._pose = PoseStamped()
+        self._pose.header.frame_id = self.frame_id
+        self._clock_msg = Clock()
+        self._p = np.zeros(3)
+        self._quat = np.zeros(4)
+
+        self._js_pub = self.create_publisher(JointState, JOINT_STATES, STATE_DEPTH)
+        self._pose_pub = self.create_publisher(PoseStamped, TCP_POSE, STATE_DEPTH)
+        self._clock_pub = (self.create_publisher(Clock, CLOCK, STATE_DEPTH)
+                           if self.publish_clock else None)
+        self._cmd_sub = self.create_subscription(
+            JointTrajectoryPoint, JOINT_COMMAND, self._on_command, qos_profile(COMMAND_DEPTH))
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self._timer = None
+        self._restart_pacing()
+        self._publish()  # the initial state, so subscribers need not wait a tick
+        self.get_logger().info(
+            f'MuJoCo sim: {self.n} joints, dt = {self.dt} s, realtime_factor = {self._rtf}, '
+            f'payload = {self.config.sim.payload_mass} kg')
+
+    # ------------------------------------------------------------------ parameters / pacing
+    def _restart_pacing(self) -> None:
+        if self._timer is not None:
+            self.destroy_timer(self._timer)
+        self._wall0 = time.monotonic()
+        self._anchor_ticks = 0
+        self._timer = self.create_timer(self.dt if self._rtf > 0.0 else 0.0, self._on_timer)
+
+    def _on_set_parameters(self, params) -> SetParametersResult:
+        for p in params:
+            if p.name == 'realtime_factor':
+                self._rtf = float(p.value)
+                self._restart_pacing()
+            elif p.name == 'tcp_pose_decimation':
+                self._decimation = int(p.value)
+            elif p.name == 'command_timeout':
+                self._timeout = float(p.value)
+        return SetParametersResult(successful=True)
+
+    def _on_timer(self) -> None:
+        if self.failed:
+            return
+        if self._rtf > 0.0:
+            target = int((time.monotonic() - self._wall0) * self._rtf / self.dt)
+            due = target - self._anchor_ticks
+            if due > MAX_LAG_TICKS:
+                self.get_logger().warn(f'sim fell {due} ticks behind real time; dropping them',
+                                       throttle_duration_sec=1.0)
+                self._wall0 = time.monotonic()
+                self._anchor_ticks = 0
+                due = 1
+        else:
+            due = FAST_TICKS_PER_CALLBACK
+        for _ in range(due):
+            if not self.step():
+                break
+
+    # ------------------------------------------------------------------ commands
+    def _on_command(self, msg: JointTrajectoryPoint) -> None:
+        try:
+            trajectory_point_to_arrays(msg, self.n, *self._stage)
+        except InputError as exc:
+            self.get_logger().warn(f'joint command rejected: {exc}', throttle_duration_sec=1.0)
+            return
+        np.copyto(self.q_ref, self._stage[0])
+        np.copyto(self.qd_ref, self._stage[1])
+        np.copyto(self.qdd_ref, self._stage[2])
+        self.commands_received += 1
+        self._last_command_tick = self.ticks
+
+    # ------------------------------------------------------------------ simulation
+    def _stale(self) -> bool:
+        if self._last_command_tick is None or self._timeout <= 0.0:
+            return False
+        return (self.ticks - self._last_command_tick) * self.dt > self._timeout
+
+    def step(self) -> bool:
+        """One tick: plant step with the held reference, publications. False after a failure."""
+        if self.failed:
+            return False
+        if self._stale():
+            qd_ref, qdd_ref = self._zero, self._zero
+        else:
+            qd_ref, qdd_ref = self.qd_ref, self.qdd_ref
+        try:
+            self.plant.step(self.q_ref, qd_ref, qdd_ref)
+        except PredictiveIKError as exc:
+            self.failed = True
+            self.get_logger().error(f'simulation stopped: {exc}')
+            return False
+        self.ticks += 1
+        self._anchor_ticks += 1
+        self._publish()
+        return True
+
+    def _stamp_ns(self) -> int:
+        if self.publish_clock:
+            return int(round(self.plant.time * NS_PER_S))
+        return self.get_clock().now().nanoseconds
+
+    def _publish(self) -> None:
+        stamp_ns = self._stamp_ns()
+        if self._clock_pub is not None:
+            ns_to_time(stamp_ns, self._clock_msg.clock)
+            self._clock_pub.publish(self._clock_msg)
+        arrays_to_joint_state(self.joint_names, self.plant.q, self.plant.qd, self.plant.tau,
+                              stamp_ns=stamp_ns, msg=self._js)
+        self._js_pub.publish(self._js)
+        if self.ticks % self._decimation == 0:
+            self.tcp_pose(self._pose)
+            ns_to_time(stamp_ns, self._pose.header.stamp)
+            self._pose_pub.publish(self._pose)
+
+    def tcp_pose(self, msg: Optional[PoseStamped] = None) -> PoseStamped:
+        """The simulated TCP pose (true state): position [m], orientation (x, y, z, w)."""
+        msg = PoseStamped() if msg is None else msg
+        self.plant.tcp_position(out=self._p)
+        mujoco.mju_mat2Quat(self._quat, self.plant.data.site_xmat[self._tcp_site])
+        pos, ori = msg.pose.position, msg.pose.orientation
+        pos.x, pos.y, pos.z = float(self._p[0]), float(self._p[1]), float(self._p[2])
+        ori.w, ori.x, ori.y, ori.z = (float(v) for v in self._quat)
+        if not math.isfinite(pos.x + pos.y + pos.z):
+            raise PredictiveIKError(f'TCP position is not finite: {self._p}')
+        return msg
+
+
+def main(args: Optional[Sequence[str]] = None) -> int:
+    """Entry point of the ``sim_node`` executable."""
+    return run(SimNode, args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
