@@ -4,14 +4,14 @@ import pytest
 from scipy import signal
 
 from predictive_ik.errors import ConfigError, InputError
-from predictive_ik.sim.controller import PPIController, ppi_gains
+from predictive_ik.sim.controller import min_inertia_ratio, PPIController, ppi_gains
 
 DT = 1e-3
 F_OUT, F_IN = 4.0, 11.0
 T_OUT, T_IN = 1.0 / (2 * np.pi * F_OUT), 1.0 / (2 * np.pi * F_IN)   # 39.8 ms, 14.5 ms
 
 
-def run(ctrl, q_ref, qd_ref, steps, blocked=0):
+def run(ctrl, q_ref, qd_ref, steps, blocked=0, true_inertia=1.0):
     """Double integrators qdd = tau (unit inertia), integrated exactly over each period.
 
     For the first ``blocked`` periods the joints are held at rest (as against an obstacle).
@@ -23,8 +23,9 @@ def run(ctrl, q_ref, qd_ref, steps, blocked=0):
     for k in range(steps):
         tau = ctrl.compute(q, qd, q_ref, qd_ref, zero, eye, zero).copy()
         if k >= blocked:
-            q = q + qd * DT + 0.5 * tau * DT ** 2
-            qd = qd + tau * DT
+            acc = tau / true_inertia
+            q = q + qd * DT + 0.5 * acc * DT ** 2
+            qd = qd + acc * DT
         qs.append(q)
         qds.append(qd)
         taus.append(tau)
@@ -158,3 +159,15 @@ def test_bad_arguments_are_named():
         ctrl.check_inputs(np.zeros(2), np.zeros(2), np.zeros(2), [0.0, np.nan], np.zeros(2))
     with pytest.raises(InputError, match='q_ref'):
         ctrl.check_inputs(np.zeros(2), np.zeros(2), np.zeros(3), np.zeros(2), np.zeros(2))
+
+
+@pytest.mark.parametrize('factor, stable', [(0.8, False), (1.25, True)])
+def test_inertia_underestimation_margin(factor, stable):
+    """Controller inertia 1, true inertia 1/k: stable iff k > Ki Kp / (Kv (Ki + Kv Kp))."""
+    k_crit = min_inertia_ratio(ppi_gains(F_OUT, F_IN))
+    assert k_crit == pytest.approx(0.148, abs=1e-3)
+    k = factor * k_crit
+    ctrl = PPIController(1, DT, F_OUT, F_IN, [1e9])
+    q, _, _ = run(ctrl, np.array([0.01]), np.zeros(1), 6000, true_inertia=1.0 / k)
+    late, early = np.abs(q[-1000:, 0] - 0.01).max(), np.abs(q[1000:2000, 0] - 0.01).max()
+    assert (late < 0.5 * early) == stable

@@ -76,6 +76,25 @@ def ppi_gains(outer_bandwidth_hz: float, inner_bandwidth_hz: float) -> PPIGains:
                     ki=kv * kv / INTEGRAL_RATIO)
 
 
+def min_inertia_ratio(gains: PPIGains) -> float:
+    """Smallest ``k = M_ctrl / M_true`` (per decoupled joint) for which the cascade is stable.
+
+    A controller inertia ``k`` times the true one scales the whole loop gain by ``k``:
+    ``s^3 + k Kv s^2 + k (Ki + Kv Kp) s + k Ki Kp``. Routh-Hurwitz (``a2 a1 > a0``) gives
+    ``k > Ki Kp / (Kv (Ki + Kv Kp))``: 0.148 for 4/11 Hz. An unknown payload lowers ``k`` most
+    on the wrist joints (small link inertia, long lever), which bounds the payload the loop
+    tolerates; over-estimated inertia (``k > 1``) is harmless in continuous time.
+
+    Args:
+        gains: the cascade's gains.
+
+    Returns:
+        The critical ratio [-] (0 if the position loop is open).
+    """
+    kp, kv, ki = gains
+    return ki * kp / (kv * (ki + kv * kp))
+
+
 class PPIController:
     """P-PI torque controller of ``n`` joints with inertia decoupling and anti-windup.
 
