@@ -27,6 +27,10 @@ setup(
     entry_points={
         'console_scripts': [
             'predictive-ik-demo = predictive_ik.demo:main',
+            'sim_node = predictive_ik.ros.sim_node:main',
+            'record = predictive_ik.ros.record_node:main',
+            'replay = predictive_ik.ros.replay_node:main',
+            'send_path = predictive_ik.ros.send_path:main',
         ],
     },
 )
