@@ -56,7 +56,8 @@ def test_model_options_are_those_of_the_rigid_body_model(mj):
 def test_payload_adds_mass_at_the_tcp():
     model = build_mj_model(CONFIG, payload_mass=2.0)
     assert model.body_mass.sum() == pytest.approx(58.01)
-    assert model.body_mass[model.body('tcp').id] == pytest.approx(2.0)
+    assert model.body_mass[model.body('payload').id] == pytest.approx(2.0)
+    assert model.body_parentid[model.body('payload').id] == model.body('tcp').id
     with pytest.raises(InputError, match='payload_mass'):
         build_mj_model(CONFIG, payload_mass=-1.0)
 

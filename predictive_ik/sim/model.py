@@ -23,14 +23,16 @@ CEILING_HALF_SIZE = (2.0, 2.0, 0.04)   # ceiling slab half sizes
 GRAVITY = (0.0, 0.0, -9.81)            # [m/s^2], as pinocchio's default model.gravity
 # Default view: camera position and the point it looks at [m] (whole robot and workspace).
 CAMERA_NAME = 'workspace'
-CAMERA_POS = (3.6, -3.2, 2.4)
-CAMERA_TARGET = (0.4, 0.0, 1.45)
+CAMERA_POS = (3.2, -2.8, 2.2)
+CAMERA_TARGET = (0.5, 0.0, 1.75)
 CAMERA_FOVY = 45.0                     # [deg]
 LIGHT_POS = (0.0, -1.0, 5.0)
+HEADLIGHT_AMBIENT = (0.35, 0.35, 0.35)
 # Off-screen buffer large enough for render_png's largest default use [px].
 OFFSCREEN_SIZE = (1920, 1080)
 # Payload at the TCP: a small solid sphere (I = 2/5 m r^2) so the body inertia is not zero.
 PAYLOAD_RADIUS = 0.03                  # [m]
+PAYLOAD_BODY = 'payload'
 SITE_RADIUS = 0.015                    # marker size of the frame sites [m]
 
 
@@ -57,11 +59,10 @@ def _look_at(pos: Sequence[float], target: Sequence[float]) -> np.ndarray:
     return quat
 
 
-def build_mj_spec(config: Optional[Config] = None,
-                  payload_mass: Optional[float] = None) -> mujoco.MjSpec:
+def build_mj_spec(config: Optional[Config] = None, payload_mass: float = 0.0) -> mujoco.MjSpec:
     """The editable spec behind :func:`build_mj_model` (same arguments)."""
     config = load_config() if config is None else config
-    payload = config.sim.payload_mass if payload_mass is None else float(payload_mass)
+    payload = float(payload_mass)
     if not (np.isfinite(payload) and payload >= 0.0):
         raise InputError(f'payload_mass must be >= 0 [kg], got {payload_mass!r}')
     robot = config.robot
@@ -70,6 +71,7 @@ def build_mj_spec(config: Optional[Config] = None,
     spec.option.gravity = GRAVITY
     spec.option.timestep = config.sim.timestep
     spec.visual.global_.offwidth, spec.visual.global_.offheight = OFFSCREEN_SIZE
+    spec.visual.headlight.ambient = HEADLIGHT_AMBIENT
 
     names = [j.name for j in spec.joints]
     missing = [n for n in robot.joints if n not in names]
@@ -99,12 +101,10 @@ def build_mj_spec(config: Optional[Config] = None,
             raise ConfigError(f'robot frame {frame!r} is not a link of {robot.urdf!r}')
         body.add_site(name=frame, size=(SITE_RADIUS, 0.0, 0.0), rgba=(0.1, 0.9, 0.2, 1.0),
                       group=2)
-    if payload > 0.0:
-        body = spec.body(robot.task_frame)
-        body.mass = payload
-        body.ipos = (0.0, 0.0, 0.0)
-        body.inertia = [0.4 * payload * PAYLOAD_RADIUS ** 2] * 3
-        body.explicitinertial = True
+    if payload > 0.0:   # a child body, so that the frame body's own inertia is kept
+        spec.body(robot.task_frame).add_body(
+            name=PAYLOAD_BODY, mass=payload, ipos=(0.0, 0.0, 0.0),
+            inertia=[0.4 * payload * PAYLOAD_RADIUS ** 2] * 3, explicitinertial=True)
 
     for geom in spec.geoms:   # the URDF has visuals only: never let them collide
         geom.contype, geom.conaffinity = 0, 0
@@ -121,16 +121,16 @@ def build_mj_spec(config: Optional[Config] = None,
     return spec
 
 
-def build_mj_model(config: Optional[Config] = None,
-                   payload_mass: Optional[float] = None) -> mujoco.MjModel:
+def build_mj_model(config: Optional[Config] = None, payload_mass: float = 0.0) -> mujoco.MjModel:
     """Compile the robot URDF into a MuJoCo model with scene, motors and frame sites.
 
     Args:
         config: package configuration (default: ``load_config()``); uses ``robot.urdf``,
             ``robot.joints``, the frame names, ``sim.timestep`` [s] and ``sim.tau_max`` [N m]
             (actuator ``ctrlrange``; the URDF efforts if empty).
-        payload_mass: extra mass at the task frame [kg] (default: ``sim.payload_mass``),
-            a point-like sphere of radius ``PAYLOAD_RADIUS``.
+        payload_mass: extra mass at the task frame [kg] (default 0: the nominal model; pass
+            ``config.sim.payload_mass`` for the true plant), a small solid sphere of radius
+            ``PAYLOAD_RADIUS`` centred at the frame.
 
     Returns:
         The compiled model: actuator ``i`` drives ``robot.joints[i]`` with torque ``ctrl[i]``;
@@ -182,8 +182,11 @@ def render_png(model: mujoco.MjModel, q, path, width: int = 640, height: int = 4
 
     Returns:
         The image as an (height, width, 3) uint8 array.
+
+    Note:
+        Headless machines need ``MUJOCO_GL=egl`` (or ``osmesa``) in the environment before
+        ``mujoco`` is first imported (``scripts/env.sh`` and ``test/conftest.py`` set it).
     """
-    os.environ.setdefault('MUJOCO_GL', 'egl')
     from PIL import Image
 
     names = joint_names or [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, j)
