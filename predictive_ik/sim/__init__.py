@@ -3,7 +3,8 @@
 No rclpy here. ``build_mj_model`` / ``render_png`` (the robot's MuJoCo model) come from
 ``predictive_ik.sim.model``.
 """
-from predictive_ik.sim.controller import min_inertia_ratio, PPIController, PPIGains, ppi_gains
+from predictive_ik.sim.controller import (min_inertia_ratio, PPIController, PPIGains,
+                                          ppi_gains)
 from predictive_ik.sim.plant import add_point_mass, MujocoPlant, robot_plant
 
 try:  # the model module is written in parallel; the plant works with any MjModel
