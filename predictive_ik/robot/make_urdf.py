@@ -1,4 +1,4 @@
-"""Generate ``urdf/iiwa14_on_planar_arm.urdf``: the paper's 9-dof robot (tool: ``make-urdf``).
+"""Generate ``urdf/iiwa14_on_planar_arm.urdf``, the paper's 9-dof robot (a maintenance tool).
 
 The committed URDF is the single source of truth for every other module; this script only
 documents where its numbers come from and how they were converted. Run it as
