@@ -49,6 +49,11 @@ def time_to_ns(msg) -> int:
 time_to_seconds = duration_to_seconds
 
 
+def _doubles(values) -> array.array:
+    """``array('d')`` of ``values`` via a byte copy (the fast path of rclpy's setters)."""
+    return array.array('d', np.ascontiguousarray(values, dtype=float).tobytes())
+
+
 # --- JointState -------------------------------------------------------------------------------
 
 def _check_length(field: str, values, n_names: int, allow_empty: bool = True) -> None:
@@ -142,11 +147,11 @@ def arrays_to_joint_state(joint_names: Sequence[str], q, qd=None, effort=None,
     msg = JointState() if msg is None else msg
     if len(msg.name) != n or list(msg.name) != list(joint_names):
         msg.name = list(joint_names)
-    msg.position = array.array('d', np.asarray(q, dtype=float))
+    msg.position = _doubles(q)
     if qd is not None:
-        msg.velocity = array.array('d', np.asarray(qd, dtype=float))
+        msg.velocity = _doubles(qd)
     if effort is not None:
-        msg.effort = array.array('d', np.asarray(effort, dtype=float))
+        msg.effort = _doubles(effort)
     if stamp_ns is not None:
         ns_to_time(stamp_ns, msg.header.stamp)
     return msg
@@ -168,11 +173,11 @@ def arrays_to_trajectory_point(q, qd=None, qdd=None, time_from_start: float = 0.
         if values is not None and len(values) != n:
             raise InputError(f'{field} has {len(values)} entries, positions has {n}')
     msg = JointTrajectoryPoint() if msg is None else msg
-    msg.positions = array.array('d', np.asarray(q, dtype=float))
+    msg.positions = _doubles(q)
     if qd is not None:
-        msg.velocities = array.array('d', np.asarray(qd, dtype=float))
+        msg.velocities = _doubles(qd)
     if qdd is not None:
-        msg.accelerations = array.array('d', np.asarray(qdd, dtype=float))
+        msg.accelerations = _doubles(qdd)
     seconds_to_duration(time_from_start, msg.time_from_start)
     return msg
 

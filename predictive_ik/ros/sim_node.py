@@ -20,6 +20,7 @@ Pacing: with ``realtime_factor`` f > 0, a 1-period timer runs as many ticks as t
 ``MAX_LAG_TICKS`` is dropped (logged) instead of being caught up. f = 0 steps as fast as the
 executor allows (use ``publish_clock`` and ``use_sim_time`` in the other nodes then).
 """
+import argparse
 from dataclasses import replace
 import math
 import time
@@ -39,7 +40,7 @@ from predictive_ik.config import load_config
 from predictive_ik.errors import InputError, PredictiveIKError
 from predictive_ik.ros.conversions import (arrays_to_joint_state, ns_to_time,
                                            trajectory_point_to_arrays)
-from predictive_ik.ros.runner import qos_profile, run
+from predictive_ik.ros.runner import parse_cli, qos_profile, run
 from predictive_ik.ros.topics import CLOCK, JOINT_COMMAND, JOINT_STATES, TCP_POSE
 from predictive_ik.sim import robot_plant
 from predictive_ik.sim.plant import TCP_SITE
@@ -58,9 +59,10 @@ COMMAND_TIMEOUT = 0.05
 MAX_LAG_TICKS = 100
 #: Ticks run per timer callback when realtime_factor = 0 (keeps the executor responsive).
 FAST_TICKS_PER_CALLBACK = 10
-#: Queue depths: commands and measurements are 1 kHz streams where only the newest matters.
+#: Queue depths [messages]: commands keep the newest only; 1 kHz measurements get room for
+#: the catch-up bursts of the pacing (up to MAX_LAG_TICKS) so that recorders lose none.
 COMMAND_DEPTH = 10
-STATE_DEPTH = 10
+STATE_DEPTH = 100
 #: Frame of the TCP pose (the URDF's world).
 FRAME_ID = 'world'
 
@@ -271,8 +273,18 @@ class SimNode(Node):
         return msg
 
 
+def build_parser() -> argparse.ArgumentParser:
+    """Command line of ``sim_node``: everything else is a ROS parameter (``--ros-args -p``)."""
+    return argparse.ArgumentParser(
+        prog='sim_node', description=__doc__.split('\n')[0],
+        epilog='parameters: config_file, seed, realtime_factor, publish_clock, '
+               'tcp_pose_decimation, command_timeout, frame_id, '
+               + ', '.join(f'sim.{name}' for name in SIM_PARAMETERS))
+
+
 def main(args: Optional[Sequence[str]] = None) -> int:
     """Entry point of the ``sim_node`` executable."""
+    parse_cli(build_parser(), args)
     return run(SimNode, args)
 
 
