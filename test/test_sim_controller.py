@@ -4,7 +4,7 @@ import pytest
 from scipy import signal
 
 from predictive_ik.errors import ConfigError, InputError
-from predictive_ik.sim.controller import min_inertia_ratio, PPIController, ppi_gains
+from predictive_ik.sim.controller import min_inertia_ratio, ppi_gains, PPIController
 
 DT = 1e-3
 F_OUT, F_IN = 4.0, 11.0

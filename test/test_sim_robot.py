@@ -142,3 +142,27 @@ def test_controller_model_inertia_is_scaled():
     mujoco.mj_fullM(plant.model, data, full)
     np.testing.assert_allclose(plant._m, 1.3 * full, rtol=1e-12, atol=1e-12)
     np.testing.assert_allclose(plant._h, data.qfrc_bias, rtol=1e-12, atol=1e-9)
+
+
+def test_render_frames_of_a_short_run(tmp_path):
+    from PIL import Image
+
+    from predictive_ik.sim import render_frames
+
+    plant = robot_plant(CFG)
+    qs = []
+    for k in range(40):
+        qr, qdr, qddr = reference(plant.time)
+        plant.step(qr, qdr, qddr)
+        qs.append(plant.q_true)
+    try:
+        paths = render_frames(plant.model, CFG.robot.joints, qs, tmp_path, every=20,
+                              width=96, height=64)
+    except Exception as exc:  # noqa: BLE001 - no GL context on this machine
+        if 'gl' in str(exc).lower() or 'context' in str(exc).lower():
+            pytest.skip(f'off-screen rendering unavailable: {exc}')
+        raise
+    assert [p.name for p in paths] == ['frame_00000.png', 'frame_00001.png']
+    img = np.asarray(Image.open(paths[0]))
+    assert img.shape == (64, 96, 3)
+    assert img.std() > 1.0                      # not a blank image
