@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from predictive_ik.config import load_config
-from predictive_ik.sim import robot_plant
+from predictive_ik.sim import PPIController, robot_plant
 
 CFG = load_config()
 Q0 = CFG.robot.q_home.copy()
@@ -107,6 +107,24 @@ def test_position_step_time_constant(joint):
     rise = DT * (1 + np.argmax(y >= 0.632))
     assert abs(rise - T_OUT) < 0.3 * T_OUT      # about 41 ms
     assert y.max() < 1.05
+
+
+@pytest.mark.parametrize('joint', [0, 6])
+def test_velocity_step_of_the_inner_loop(joint):
+    plant = robot_plant(CFG)
+    plant.controller = PPIController(N, DT, 0.0, CFG.sim.inner_bandwidth, plant.tau_max)
+    zero = np.zeros(N)
+    qd_ref = zero.copy()
+    qd_ref[joint] = 0.05
+    y = np.empty(200)
+    for k in range(y.size):
+        plant.step(Q0, qd_ref, zero)           # Kp = 0: q_ref is ignored
+        y[k] = plant.qd_true[joint] / 0.05
+    assert np.all(np.abs(plant.tau) < plant.tau_max)
+    rise = DT * (1 + np.argmax(y >= 0.632))
+    t_in = 1.0 / (2 * np.pi * CFG.sim.inner_bandwidth)
+    assert abs(rise - t_in) < 0.3 * t_in        # about 12.5 ms
+    assert y.max() < 1.2 and abs(y[-1] - 1.0) < 0.01
 
 
 def test_payload_unknown_to_the_controller(nominal_run):
