@@ -110,25 +110,36 @@ class CirclePath(GeometricPath):
     def evaluate_into(self, ells, out_p, out_t=None, out_k=None) -> None:
         """Closed form; allocation-free (work arrays are reused)."""
         k = ells.shape[0]
-        th = self._scratch.get('theta', k)
-        c = self._scratch.get('cos', k)
-        s = self._scratch.get('sin', k)
-        tmp = self._scratch.get('tmp', k, 3)
-        np.clip(ells, 0.0, self._length, out=th)
-        th *= 1.0 / self._radius
+        ell3 = self._scratch.get('ell3', k, 3)
+        ell3[:, 0] = ells
+        ell3[:, 1] = ells
+        ell3[:, 2] = ells
+        np.maximum(ell3, 0.0, out=ell3)
+        np.minimum(ell3, self._length, out=ell3)
+        self.evaluate_tiled(ell3, out_p, out_t, out_k)
+
+    def evaluate_tiled(self, ell3, out_p, out_t=None, out_k=None) -> None:
+        """Closed form on (k, 3) arrays only; allocation-free. ``ell3`` is not clamped."""
+        k = ell3.shape[0]
+        sc = self._scratch
+        th = sc.get('theta', k, 3)
+        c = sc.get('cos', k, 3)
+        s = sc.get('sin', k, 3)
+        tmp = sc.get('tmp', k, 3)
+        np.multiply(ell3, 1.0 / self._radius, out=th)
         th += self._theta0
         np.cos(th, out=c)
         np.sin(th, out=s)
-        np.multiply(c[:, None], self._Re1, out=out_p)
-        np.multiply(s[:, None], self._Re2, out=tmp)
+        np.multiply(c, sc.tile('Re1', k, self._Re1), out=out_p)
+        np.multiply(s, sc.tile('Re2', k, self._Re2), out=tmp)
         out_p += tmp
         if out_k is not None:
             # p'' = -(p - c) / R^2, from the radial part before the centre is added.
             np.multiply(out_p, -1.0 / self._radius ** 2, out=out_k)
-        out_p += self._center
+        out_p += sc.tile('center', k, self._center)
         if out_t is not None:
-            np.multiply(s[:, None], self._neg_e1, out=out_t)
-            np.multiply(c[:, None], self._e2, out=tmp)
+            np.multiply(s, sc.tile('-e1', k, self._neg_e1), out=out_t)
+            np.multiply(c, sc.tile('e2', k, self._e2), out=tmp)
             out_t += tmp
 
     def exact_distance(self, X) -> np.ndarray:

@@ -46,6 +46,20 @@ class Scratch:
             self._buffers[key] = buf
         return buf[:k]
 
+    def tile(self, name: str, k: int, row: np.ndarray) -> np.ndarray:
+        """A (k, len(row)) view of a constant array whose every row is ``row``.
+
+        Lets hot paths combine per-row data with a constant vector through same-shape
+        operations: numpy allocates iterator buffers for broadcast operands.
+        """
+        key = ('tile:' + name, row.shape[0])
+        buf = self._buffers.get(key)
+        if buf is None or buf.shape[0] < k:
+            self._capacity = max(self._capacity, k)
+            buf = np.tile(row, (self._capacity, 1))
+            self._buffers[key] = buf
+        return buf[:k]
+
 
 class GeometricPath(abc.ABC):
     """A C^2 curve in R^3 parameterised by its arc length l in [0, L] [m]."""
@@ -64,6 +78,17 @@ class GeometricPath(abc.ABC):
 
         Arc lengths are clamped to [0, L]. ``out_t`` / ``out_k`` may be None (not computed).
         """
+
+    def evaluate_tiled(self, ell3: np.ndarray, out_p: np.ndarray,
+                       out_t: Optional[np.ndarray] = None,
+                       out_k: Optional[np.ndarray] = None) -> None:
+        """As :meth:`evaluate_into`, with the arc lengths repeated in the 3 columns of ``ell3``.
+
+        The trajectory's hot path calls this form, so that closed-form paths can work with
+        same-shape (k, 3) operations only (no numpy broadcast buffers). Default: evaluate at
+        the first column.
+        """
+        self.evaluate_into(ell3[:, 0], out_p, out_t, out_k)
 
     @abc.abstractmethod
     def perturbed(self, rng: np.random.Generator,

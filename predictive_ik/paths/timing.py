@@ -63,15 +63,18 @@ class TimingLaw:
     def evaluate_into(self, sigmas: np.ndarray, out_eta: np.ndarray,
                       out_deta: Optional[np.ndarray] = None,
                       out_ddeta: Optional[np.ndarray] = None) -> None:
-        """eta, d eta/d sigma, d^2 eta/d sigma^2 at ``sigmas`` (k,) [s] into (k,) arrays.
+        """eta, d eta/d sigma, d^2 eta/d sigma^2 at ``sigmas`` [s], into arrays of its shape.
 
+        ``sigmas`` is (k,) or (k, w) (the trajectory passes (k, 3), each column the same).
         Allocation-free (work arrays are reused); ``out_deta`` / ``out_ddeta`` may be None.
         """
         k = sigmas.shape[0]
-        tau = self._scratch.get('tau', k)
-        a = self._scratch.get('a', k)
+        w = sigmas.shape[1] if sigmas.ndim == 2 else 0
+        tau = self._scratch.get('tau', k, w)
+        a = self._scratch.get('a', k, w)
         np.multiply(sigmas, self._inv_T, out=tau)
-        np.clip(tau, 0.0, 1.0, out=tau)
+        np.maximum(tau, 0.0, out=tau)
+        np.minimum(tau, 1.0, out=tau)
         # eta = tau^3 (10 + tau (6 tau - 15))
         np.multiply(tau, 6.0, out=a)
         a -= 15.0
@@ -81,7 +84,7 @@ class TimingLaw:
         out_eta *= tau
         out_eta *= a
         if out_deta is not None or out_ddeta is not None:
-            b = self._scratch.get('b', k)
+            b = self._scratch.get('b', k, w)
             np.subtract(1.0, tau, out=b)          # 1 - tau
             np.multiply(tau, b, out=a)            # tau (1 - tau)
             if out_ddeta is not None:

@@ -79,23 +79,28 @@ class Trajectory:
         ``sigmas`` must be a float array of shape (k,); shapes are not re-checked here.
         """
         k = sigmas.shape[0]
-        eta = self._scratch.get('eta', k)
-        deta = self._scratch.get('deta', k)
-        self._timing.evaluate_into(sigmas, eta, deta,
-                                   self._scratch.get('ddeta', k) if out_xdd is not None
-                                   else None)
-        eta *= self._L          # l
+        sc = self._scratch
+        # Every per-instant quantity is kept repeated in 3 columns, so that all operations
+        # are same-shape (k, 3) ones: numpy allocates iterator buffers for broadcasting.
+        sig = sc.get('sigma', k, 3)
+        sig[:, 0] = sigmas
+        sig[:, 1] = sigmas
+        sig[:, 2] = sigmas
+        eta = sc.get('eta', k, 3)
+        deta = sc.get('deta', k, 3)
+        ddeta = sc.get('ddeta', k, 3) if out_xdd is not None else None
+        self._timing.evaluate_into(sig, eta, deta, ddeta)
+        eta *= self._L          # l, in [0, L]
         deta *= self._L         # L eta'
-        self._path.evaluate_into(eta, out_x, out_xd, out_xdd)
+        self._path.evaluate_tiled(eta, out_x, out_xd, out_xdd)
         if out_xdd is not None:
-            ddeta = self._scratch.get('ddeta', k)
             ddeta *= self._L    # L eta''
-            tmp = self._scratch.get('tmp', k, 3)
+            tmp = sc.get('tmp', k, 3)
             np.multiply(deta, deta, out=eta)
-            out_xdd *= eta[:, None]
-            np.multiply(out_xd, ddeta[:, None], out=tmp)
+            out_xdd *= eta
+            np.multiply(out_xd, ddeta, out=tmp)
             out_xdd += tmp
-        out_xd *= deta[:, None]
+        out_xd *= deta
 
     def sample(self, sigmas) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(x, x', x'') at ``sigmas`` (k,) [s] as new (k, 3) arrays (off-line use)."""
