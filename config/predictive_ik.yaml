@@ -27,9 +27,10 @@ predictive_ik:
       secondary_task: elbow_height  # elbow_height | joint_range | minimum_norm | none
       viability_rho: 1.0          # |rho| = viability_rho * |Qdd| in (23)-(24)
       hierarchy_tolerance: 1.0e-6 # how far a later level may move an earlier level's optimum
-      smoothing: 1.0e-4           # weight of the last, move-determining level (see core/qp docs)
+      smoothing: 1.0e-4           # weight of the move-determining level w4 (core/formulation.py)
+      stop_time: 0.3              # s ramps from its value to 0 in this time on a stop request [s]
     solver:
-      backend: osqp               # osqp | daqp
+      backend: daqp               # daqp | osqp (see README: OSQP misses the applied-move accuracy)
       eps_abs: 1.0e-5
       eps_rel: 1.0e-5
       max_iter: 4000

@@ -114,6 +114,7 @@ class IKConfig:
     viability_rho: float = 1.0
     hierarchy_tolerance: float = 1e-6
     smoothing: float = 1e-4
+    stop_time: float = 0.3
 
     def __post_init__(self):
         _choice('ik.method', self.method, ('predictive', 'local'))
@@ -141,6 +142,7 @@ class IKConfig:
         _positive('ik.hierarchy_tolerance', self.hierarchy_tolerance)
         if self.smoothing < 0.0:
             raise ConfigError(f'ik.smoothing must be >= 0, got {self.smoothing!r}')
+        _positive('ik.stop_time', self.stop_time)
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,303 @@
+"""The predictive IK with task scaling (Section III) as a 1 kHz controller.
+
+Each ``step()``:
+  1. predict q_hat(tau_i) from the current state z0 and the previous plan, (14) with d = 0;
+  2. evaluate task and elbow Jacobians there and at z0 (the CLIK error e_c of (19));
+  3. update the QP values in place and solve (20) level by level, or (21) at once;
+  4. apply the first move u_1 to the reference integrators, sigma(k+1) = sigma(k) + T s_1(k).
+A failed, late or unsafe solve is replaced by the closed-form braking move and counted.
+"""
+from dataclasses import dataclass, field
+import time
+
+import numpy as np
+
+from predictive_ik.config import IKConfig, RobotConfig, SolverConfig
+from predictive_ik.core.formulation import PredictiveQP
+from predictive_ik.core.horizon import Integrator, make_horizon, parabolic_instants
+from predictive_ik.core.limits import braking_input, JointLimits
+from predictive_ik.core.orientation import rotation_error
+from predictive_ik.core.qp import make_backend
+from predictive_ik.errors import InputError
+
+#: Largest state excess over a limit tolerated before a solution is replaced by braking
+#: (solver tolerance; the tests check limits to 1e-6).
+LIMIT_SLACK = 1e-7
+#: (the QP keeps BOUND_MARGIN = 1e-6 inside the limits, see core/formulation.py)
+#: DAQP's proximal weight on the singular levels of (20) (it converges to an exact minimiser).
+PROXIMAL_WEIGHT = 1e-6
+
+
+@dataclass
+class Command:
+    """The reference of the next tick and the tick's bookkeeping (updated in place)."""
+
+    q: np.ndarray
+    qd: np.ndarray
+    qdd: np.ndarray
+    u: np.ndarray
+    s: float = 1.0
+    sigma: float = 0.0
+    ok: bool = True
+    status: str = 'idle'
+    solve_time: float = 0.0
+    braking: bool = False
+
+
+@dataclass
+class Stats:
+    """Counters over the controller's life."""
+
+    ticks: int = 0
+    failures: int = 0
+    brakes: int = 0
+    statuses: dict = field(default_factory=dict)
+
+
+class PredictiveIK:
+    """Predictive IK with task scaling (Faroni et al. 2019), receding horizon at period T.
+
+    Args:
+        kin: a ``predictive_ik.robot.Kinematics`` (batch ``evaluate``) with max_batch >= p + 1.
+        robot: joint names and limits.
+        ik: the law (order r, instants p, horizon, formulation, weights, K, secondary task).
+        solver: QP back end and settings.
+        instants: override of the instants tau [s] (the local method uses (T,)).
+    """
+
+    def __init__(self, kin, robot: RobotConfig, ik: IKConfig, solver: SolverConfig,
+                 instants=None):
+        self.kin, self.robot, self.cfg, self.solver_cfg = kin, robot, ik, solver
+        self.n = robot.n
+        if kin.n != self.n:
+            raise InputError(f'kinematics has {kin.n} joints, robot.joints names {self.n}')
+        self.T = ik.period
+        tau = parabolic_instants(ik.instants, ik.horizon, ik.period) if instants is None \
+            else np.asarray(instants, dtype=float)
+        self.horizon = make_horizon(ik.order, tau)
+        self.limits = JointLimits.from_config(robot, ik.viability_rho)
+        self.m = ik.task_dim
+        self.hierarchical = ik.formulation == 'hierarchical'
+        self.qp = PredictiveQP(self.horizon, self.limits, self.m, ik.secondary_task,
+                               self.hierarchical)
+        p, n, r = self.horizon.p, self.n, ik.order
+        if getattr(kin, 'max_batch', p + 1) < p + 1:
+            raise InputError(f'kinematics max_batch must be >= {p + 1}, got {kin.max_batch}')
+        if self.hierarchical:
+            self.levels = ['task', 'scaling'] + (
+                ['secondary'] if ik.secondary_task != 'none' else []) + ['smoothing']
+            self.backends = {lv: make_backend(self.qp.data, solver) for lv in self.levels}
+            for lv in self.levels[:-1]:     # only the last level's Hessian is definite
+                if hasattr(self.backends[lv], 'eps_prox'):
+                    self.backends[lv].eps_prox = PROXIMAL_WEIGHT
+        else:
+            lam1, lam2, lam3 = ik.weights
+            self.weighted_terms = [(lam1, 'task'), (lam2, 'scaling'), (lam3, 'secondary'),
+                                   (ik.smoothing, 'smoothing')]
+            self.backend = make_backend(self.qp.data, solver)
+        self.integrator = Integrator(r, self.T)
+        self.z = np.zeros((n, r))
+        self.plan = np.zeros((self.horizon.c, n))
+        self.x = np.zeros(self.qp.nv)
+        self._x_level = np.zeros(self.qp.nv)
+        self._Q = np.zeros((p + 1, n))
+        self._v = np.zeros((p, self.m))
+        self._xdes = np.zeros((p, 3))
+        self._xd_des = np.zeros((p, 3))
+        self._sig = np.zeros(p)
+        self._ec = np.zeros(self.m)
+        self._Jm = np.zeros((p, self.m, n))
+        self._Jez = np.zeros((p, n))
+        self._elbow_rate = np.zeros(p)
+        self._x0 = np.zeros((1, 3))
+        self._xd0 = np.zeros((1, 3))
+        self._u = np.zeros(n)
+        self._z_next = np.zeros((n, r))
+        self.trajectory = None
+        self.R_des = np.eye(3)
+        self.stop_requested = False
+        self.s_cap = 1.0
+        self.cmd = Command(q=np.zeros(n), qd=np.zeros(n), qdd=np.zeros(n), u=np.zeros(n))
+        self.stats = Stats()
+
+    # ------------------------------------------------------------------ state
+    @property
+    def order(self) -> int:
+        """r."""
+        return self.cfg.order
+
+    def reset(self, q, qd=None, qdd=None) -> None:
+        """Set the reference state z0 (joint-major (15)) from a joint state [rad, rad/s, rad/s^2]."""
+        q = np.asarray(q, dtype=float)
+        if q.shape != (self.n,) or not np.all(np.isfinite(q)):
+            raise InputError(f'q must be {self.n} finite values, got {q!r}')
+        self.z[:] = 0.0
+        self.z[:, 0] = q
+        for d, val in ((1, qd), (2, qdd)):
+            if val is not None and d < self.order:
+                self.z[:, d] = val
+        self.plan[:] = 0.0
+        self._u[:] = 0.0
+        self._write_command()
+
+    def start(self, trajectory, q, qd=None, qdd=None) -> None:
+        """Begin a trajectory (x(sigma), x'(sigma)) from the joint state (z0 = measured state)."""
+        self.reset(q, qd, qdd)
+        self.trajectory = trajectory
+        self.cmd.sigma = 0.0
+        self.cmd.s = 1.0
+        self.s_cap = 1.0
+        self.stop_requested = False
+        self.kin.evaluate(self.z[None, :, 0])
+        self.R_des = self.kin.R[0].copy()
+
+    def follow(self, trajectory) -> None:
+        """Switch to a new trajectory from the current reference state (preemption)."""
+        self.trajectory = trajectory
+        self.cmd.sigma = 0.0
+        self.s_cap = 1.0
+        self.stop_requested = False
+
+    def hold(self) -> None:
+        """Drop the trajectory: brake to rest within the limits, then hold position."""
+        self.trajectory = None
+
+    def request_stop(self) -> None:
+        """Stop along the path: s is capped by a ramp to 0 over ik.stop_time."""
+        self.stop_requested = True
+
+    @property
+    def done(self) -> bool:
+        """The trajectory's nominal time has elapsed and the reference is at rest."""
+        if self.trajectory is None:
+            return True
+        rest = self.order == 1 or np.max(np.abs(self.z[:, 1])) < 1e-4
+        return (self.cmd.sigma >= self.trajectory.duration or (
+            self.stop_requested and self.s_cap <= 0.0)) and rest
+
+    # ------------------------------------------------------------------ one tick
+    def step(self, measured_tcp=None) -> Command:
+        """One period: solve, apply u_1, return the next reference (q, qd, qdd) and s."""
+        t0 = time.perf_counter()
+        cmd = self.cmd
+        if self.trajectory is None:
+            self._brake('idle')
+        else:
+            ok = self._solve(measured_tcp)
+            if ok:
+                np.clip(self.x[:self.n], self.limits.lower[self.order],
+                        self.limits.upper[self.order], out=self._u)
+                self._z_next[:] = self.z
+                self.integrator.step(self._z_next, self._u)
+                if self._unsafe(self._z_next):
+                    self._brake('unsafe')
+                else:
+                    self.z[:] = self._z_next
+                    s1 = float(self.x[self.qp.nu])
+                    cmd.sigma += self.T * cmd.s
+                    cmd.s = min(max(s1, 0.0), 1.0)
+                    cmd.braking = False
+                    cmd.status = 'ok'
+            else:
+                self.stats.failures += 1
+                self._brake(cmd.status)
+            if self.stop_requested:
+                self.s_cap = max(0.0, self.s_cap - self.T / self.cfg.stop_time)
+        self.stats.ticks += 1
+        self._write_command()
+        cmd.solve_time = time.perf_counter() - t0
+        return cmd
+
+    def _brake(self, status: str) -> None:
+        braking_input(self.z, self.limits, self.T, self._u)
+        self.integrator.step(self.z, self._u)
+        self.plan[:] = 0.0
+        self.cmd.s = 0.0
+        self.cmd.braking = True
+        self.cmd.status = status
+        if status != 'idle':
+            self.stats.brakes += 1
+
+    def _unsafe(self, z) -> bool:
+        if self.limits.violation(z) > LIMIT_SLACK:
+            return True
+        if self.order < 2:
+            return False
+        alpha, beta, gamma, delta = self.limits.viability()
+        q, qd = z[:, 0], z[:, 1]
+        over = max(float(np.max(qd - alpha * q - beta)), float(np.max(gamma * q + delta - qd)))
+        return over > LIMIT_SLACK
+
+    def _write_command(self) -> None:
+        cmd, z = self.cmd, self.z
+        cmd.q[:] = z[:, 0]
+        cmd.qd[:] = z[:, 1] if self.order >= 2 else self._u
+        if self.order >= 3:
+            cmd.qdd[:] = z[:, 2]
+        elif self.order == 2:
+            cmd.qdd[:] = self._u
+        else:
+            cmd.qdd[:] = 0.0
+        cmd.u[:] = self._u
+
+    def _predict_and_evaluate(self) -> None:
+        """q_hat(tau_i) = Ls[0] z0 + Fs[0] plan (14), then kinematics at [q0, q_hat]."""
+        h, Q = self.horizon, self._Q
+        Q[0] = self.z[:, 0]
+        np.matmul(h.Ls[0], self.z.T, out=Q[1:])
+        Q[1:] += h.Fs[0] @ self.plan
+        self.kin.evaluate(Q)
+
+    def _task_terms(self, measured_tcp) -> None:
+        kin, m, p = self.kin, self.m, self.horizon.p
+        np.add(self.cmd.sigma, self.horizon.tau, out=self._sig)
+        self.trajectory.evaluate(self._sig, self._xdes, self._xd_des)
+        self._v[:, :3] = self._xd_des
+        self._Jm[:] = kin.J[1:p + 1, :m, :]
+        self._x0[0, 0] = self.cmd.sigma
+        self.trajectory.evaluate(self._x0[0, :1], self._x0, self._xd0)
+        x_now = kin.x[0] if measured_tcp is None else measured_tcp
+        np.subtract(self._x0[0], x_now, out=self._ec[:3])
+        if m == 6:
+            self._ec[3:] = rotation_error(self.R_des, kin.R[0])
+        self._ec *= self.cfg.clik_gain
+        if self.cfg.secondary_task == 'elbow_height':
+            self._Jez[:] = kin.Je[1:p + 1, 2, :]
+            np.abs(self.trajectory.deta(self._sig), out=self._elbow_rate)
+
+    def _solve(self, measured_tcp) -> bool:
+        self._predict_and_evaluate()
+        self._task_terms(measured_tcp)
+        qp = self.qp
+        qp.update(self.z, self._Jm, self._v, self._ec, self._Jez, self._elbow_rate, self._u)
+        s_cap = self.s_cap
+        if self.hierarchical:
+            ok = self._solve_hierarchical(s_cap)
+        else:
+            qp.set_scaling_cap(s_cap)
+            qp.set_cost(self.weighted_terms)
+            res = self.backend.solve(self.x, update_a=False)
+            ok = res.ok
+            self.cmd.status = res.status
+        if ok:
+            self.plan[:] = self.x[:qp.nu].reshape(self.horizon.c, self.n)
+        self.stats.statuses[self.cmd.status] = self.stats.statuses.get(self.cmd.status, 0) + 1
+        return ok
+
+    def _solve_hierarchical(self, s_cap: float) -> bool:
+        qp, tol = self.qp, self.cfg.hierarchy_tolerance
+        qp.unlock_all()
+        qp.set_scaling_cap(s_cap)
+        for k, level in enumerate(self.levels):
+            qp.set_cost([(1.0, level)])
+            res = self.backends[level].solve(self._x_level)
+            if not res.ok:
+                self.cmd.status = f'{level}:{res.status}'
+                if k == 0:
+                    return False
+                return True     # keep the last level's solution: higher priorities hold
+            self.x[:] = self._x_level
+            if level != self.levels[-1]:
+                qp.lock(level, self.x, tol)
+        self.cmd.status = 'ok'
+        return True

@@ -1,0 +1,284 @@
+"""Condensed QP of the predictive IK: decision x = [u (c moves x n joints), s (p scalings)].
+
+Cost terms are least-squares residuals ``A_k x - b_k`` (paper's w_k):
+    w1 (18)-(19): J_i qd(tau_i) - (x'(sigma0 + tau_i) + K e_c) s_i,  qd(tau) = L1 z0 + F1 u
+    w2 (20):      s - 1
+    w3 (20):      E u - g   (elbow height, joint range or minimum norm, Section III-C)
+    w4:           the move-determining level (see ``smoothing_rows``)
+Constraints: input bounds, s in [0, 1], (22) at every instant and derivative d < r, and the
+linearised viability (26). Their matrices are constant (kron of scalar horizon matrices with I_n,
+constant viability slopes), so only their bounds change from tick to tick; the hierarchical form
+(20) appends lock rows ``A_j x in A_j x_j* +- tol`` for the earlier levels.
+
+The condensed form was kept over the sparse state-space form (states as variables with equality
+dynamics): for p = 3 it has 30 variables and ~140 rows against ~84 variables and ~200 rows, and the
+dense P of 30 variables factorises faster than the larger sparse KKT system (measured in
+scripts/benchmark_formulations.py).
+"""
+import numpy as np
+
+from predictive_ik.core.horizon import Horizon
+from predictive_ik.core.limits import JointLimits
+from predictive_ik.core.qp import QPData
+
+#: Weight of the min-norm part of w4 relative to the u_1 - u_2 tie.
+MIN_NORM_SHARE = 1e-4
+#: Bounds of (22) and (26) are tightened by this much [SI], so that a solution within the solver's
+#: primal tolerance still meets the true limits.
+BOUND_MARGIN = 1e-6
+#: Level names, in priority order.
+LEVELS = ('task', 'scaling', 'secondary', 'smoothing')
+
+
+def input_selector(h: Horizon) -> np.ndarray:
+    """Us (p, c): the move in effect just before tau_i (the r-th derivative at tau_i^-)."""
+    starts = np.concatenate(([0.0], h.tbar[:-1]))
+    us = np.zeros((h.p, h.c))
+    for i, t in enumerate(h.tau):
+        j = np.searchsorted(starts, t, side='left') - 1
+        us[i, max(j, 0)] = 1.0
+    return us
+
+
+class PredictiveQP:
+    """Fixed-structure data of (20)/(21) and in-place updates for one tick.
+
+    Args:
+        horizon: the instants and scalar predictive matrices.
+        limits: joint limits and viability slopes.
+        task_dim: m, 3 (position) or 6 (pose).
+        secondary: 'elbow_height', 'joint_range', 'minimum_norm' or 'none'.
+        hierarchical: append lock rows for the lexicographic form (20).
+    """
+
+    def __init__(self, horizon: Horizon, limits: JointLimits, task_dim: int, secondary: str,
+                 hierarchical: bool):
+        h = horizon
+        n, r, p, c, m = limits.n, h.order, h.p, h.c, task_dim
+        self.h, self.limits = h, limits
+        self.n, self.r, self.p, self.c, self.m = n, r, p, c, m
+        self.nu = n * c
+        self.nv = self.nu + p
+        self.secondary = secondary
+        self.hierarchical = hierarchical
+        eye = np.eye(n)
+        # Scalar matrices of the derivative d at the instants (d = r is the held input).
+        self.Ls = [h.Ls[d] for d in range(r)] + [np.zeros((p, r))]
+        self.Fs = [h.Fs[d] for d in range(r)] + [input_selector(h)]
+        self.F1s = self.Fs[1]
+        self.L1s = self.Ls[1]
+
+        # ---- residual blocks (written in place every tick) ----
+        self.A1 = np.zeros((p * m, self.nv))
+        self.b1 = np.zeros(p * m)
+        self._A1u = self.A1[:, :self.nu].reshape(p, m, c, n)
+        self._A1s_rows = np.arange(p * m)
+        self._A1s_cols = self.nu + np.repeat(np.arange(p), m)
+        self._A1s_flat = self._A1s_rows * self.nv + self._A1s_cols
+        self._neg_vel = np.zeros(p * m)
+        self.A2 = np.zeros((p, self.nv))
+        self.A2[:, self.nu:] = np.eye(p)
+        self.b2 = np.ones(p)
+        if secondary == 'elbow_height':
+            self.A3 = np.zeros((p, self.nv))
+            self._A3u = self.A3[:, :self.nu].reshape(p, c, n)
+            self.b3 = np.zeros(p)
+        elif secondary == 'joint_range':
+            self.A3 = np.zeros((p * n, self.nv))
+            self.A3[:, :self.nu] = np.kron(self.Fs[0], eye)
+            self.b3 = np.zeros(p * n)
+            self._mid = 0.5 * (limits.upper[0] + limits.lower[0])
+        elif secondary == 'minimum_norm':
+            self.A3 = np.zeros((self.nu, self.nv))
+            self.A3[:, :self.nu] = np.eye(self.nu)
+            self.b3 = np.zeros(self.nu)
+        else:
+            self.A3 = np.zeros((0, self.nv))
+            self.b3 = np.zeros(0)
+        self.A4, self.b4 = self.smoothing_rows()
+
+        # ---- constraints ----
+        blocks = [np.eye(self.nv)]                      # u bounds, s in [0, 1]
+        self._row_d = []
+        for d in range(r):                              # (22), d = 0 .. r-1
+            self._row_d.append(sum(b.shape[0] for b in blocks))
+            blk = np.zeros((p * n, self.nv))
+            blk[:, :self.nu] = np.kron(self.Fs[d], eye)
+            blocks.append(blk)
+        self._row_via = []
+        if r >= 2:                                      # (26)
+            alpha, beta, gamma, delta = limits.viability()
+            self._via = (alpha, beta, gamma, delta)
+            pairs = [(alpha, True, True)] if np.allclose(alpha, gamma) else [
+                (alpha, False, True), (gamma, True, False)]
+            for slope, lower, upper in pairs:
+                self._row_via.append((sum(b.shape[0] for b in blocks), slope, lower, upper))
+                blk = np.zeros((p * n, self.nv))
+                blk[:, :self.nu] = np.kron(self.F1s, eye) - np.kron(self.Fs[0], eye) * np.tile(
+                    slope, p)[:, None]
+                blocks.append(blk)
+        self.n_fixed = sum(b.shape[0] for b in blocks)
+        self.lock_rows = {}
+        if hierarchical:
+            start = self.n_fixed
+            for name, A in (('task', self.A1), ('secondary', self.A3)):
+                self.lock_rows[name] = slice(start, start + A.shape[0])
+                start += A.shape[0]
+                blocks.append(np.zeros_like(A))
+        A = np.vstack(blocks)
+        a_mask = A != 0.0
+        if hierarchical:
+            a_mask[self.lock_rows['task']] = self._task_mask()
+            a_mask[self.lock_rows['secondary']] = self.A3 != 0.0 if secondary != 'elbow_height' \
+                else self._secondary_mask()
+        self.data = QPData(np.ones((self.nv, self.nv), dtype=bool), a_mask)
+        self.data.A[:] = A
+        self.data.n_bounds = self.nv
+        self.data.l[:self.nu] = np.tile(limits.lower[r], c)
+        self.data.u[:self.nu] = np.tile(limits.upper[r], c)
+        self.data.l[self.nu:self.nv] = 0.0
+        self.data.u[self.nu:self.nv] = 1.0
+        # work buffers
+        self._free = np.zeros((r + 1, p, n))             # L_d z0 for each d, per instant
+        self._tmp_pn = np.zeros((p, n))
+        self._vel = np.zeros((p, m))
+        self._lo = limits.lower + BOUND_MARGIN
+        self._hi = limits.upper - BOUND_MARGIN
+        self._AtA = np.zeros((self.nv, self.nv))
+        self._Atb = np.zeros(self.nv)
+
+    # ----------------------------------------------------------------- structure helpers
+    def _task_mask(self) -> np.ndarray:
+        mask = np.zeros((self.p * self.m, self.nv), dtype=bool)
+        u = (self.F1s != 0.0)[:, None, :, None] & np.ones((1, self.m, 1, self.n), dtype=bool)
+        mask[:, :self.nu] = u.reshape(self.p * self.m, self.nu)
+        mask[self._A1s_rows, self._A1s_cols] = True
+        return mask
+
+    def _secondary_mask(self) -> np.ndarray:
+        mask = np.zeros((self.p, self.nv), dtype=bool)
+        mask[:, :self.nu] = np.repeat(self.F1s != 0.0, self.n, axis=1)
+        return mask
+
+    def smoothing_rows(self):
+        """The move-determining level w4 = ||u_1 - u_2||^2 + eps (||u||^2 + ||1 - s||^2).
+
+        In (18) the first move u_1 acts for one period only, so the cost barely depends on it and
+        even an exact solver lets it jump between its bounds. Tying u_1 to u_2 (which acts for
+        tau_2 - tau_1 and is well determined by the task) costs nothing in path or scaling, and
+        the small min-norm part (MIN_NORM_SHARE) makes the level definite for the hierarchical
+        form. At r = 3 u is the jerk, so the min-norm part is the paper's jerk minimisation.
+        """
+        n, c = self.n, self.c
+        rows = []
+        if c >= 2:
+            tie = np.zeros((n, self.nv))
+            tie[:, :n] = np.eye(n)
+            tie[:, n:2 * n] = -np.eye(n)
+            rows.append(tie)
+        norm = np.sqrt(MIN_NORM_SHARE) * np.eye(self.nv)   # ||u||^2 and ||1 - s||^2
+        rows.append(norm)
+        A4 = np.vstack(rows)
+        b4 = np.zeros(A4.shape[0])
+        b4[-self.p:] = np.sqrt(MIN_NORM_SHARE)
+        return A4, b4
+
+    # ----------------------------------------------------------------- per tick
+    def update(self, z0, J, v, e_c_gain, Je_z, elbow_rate, u_prev) -> None:
+        """Write the residuals and the bounds of one tick, in place.
+
+        Args:
+            z0: (n, r) current state, z0[:, d] = q^(d).
+            J: (p, m, n) task Jacobians at the predicted configurations q_hat(tau_i).
+            v: (p, m) desired task velocities x'(sigma0 + tau_i) [m/s].
+            e_c_gain: (m,) CLIK term K e_c of (19) [m/s].
+            Je_z: (p, n) elbow-height Jacobian rows at q_hat(tau_i) (elbow_height only).
+            elbow_rate: (p,) desired elbow z velocity |d eta / d sigma| (elbow_height only).
+            u_prev: (n,) the move applied at the previous tick.
+        """
+        p, r, n = self.p, self.r, self.n
+        for d in range(r):
+            np.matmul(self.Ls[d], z0.T, out=self._free[d])
+        qd_free = self._free[1] if r >= 2 else self._free[r]
+        # w1 (18)-(19)
+        np.multiply(self.F1s[:, None, :, None], J[:, :, None, :], out=self._A1u)
+        np.add(v, e_c_gain, out=self._vel)
+        np.negative(self._vel.reshape(-1), out=self._neg_vel)
+        np.put(self.A1, self._A1s_flat, self._neg_vel)
+        np.einsum('iab,ib->ia', J, qd_free, out=self._vel)
+        np.negative(self._vel.reshape(-1), out=self.b1)
+        # w3
+        if self.secondary == 'elbow_height':
+            np.multiply(self.F1s[:, :, None], Je_z[:, None, :], out=self._A3u)
+            np.einsum('ib,ib->i', Je_z, qd_free, out=self.b3)
+            np.subtract(elbow_rate, self.b3, out=self.b3)
+        elif self.secondary == 'joint_range':
+            np.subtract(self._mid, self._free[0], out=self._tmp_pn)
+            self.b3[:] = self._tmp_pn.reshape(-1)
+        # bounds of (22) and (26)
+        lo, hi = self._lo, self._hi
+        dl, du = self.data.l, self.data.u
+        for d in range(r):
+            s0 = self._row_d[d]
+            np.subtract(lo[d], self._free[d], out=self._tmp_pn)
+            dl[s0:s0 + p * n] = self._tmp_pn.reshape(-1)
+            np.subtract(hi[d], self._free[d], out=self._tmp_pn)
+            du[s0:s0 + p * n] = self._tmp_pn.reshape(-1)
+        for s0, slope, lower, upper in self._row_via:
+            alpha, beta, gamma, delta = self._via
+            if upper:   # qd <= alpha q + beta  ->  (F1 - a F0) u <= a L0 z0 + beta - L1 z0
+                np.multiply(alpha, self._free[0], out=self._tmp_pn)
+                self._tmp_pn += beta - BOUND_MARGIN
+                self._tmp_pn -= self._free[1]
+                du[s0:s0 + p * n] = self._tmp_pn.reshape(-1)
+            if lower:   # qd >= gamma q + delta
+                np.multiply(gamma, self._free[0], out=self._tmp_pn)
+                self._tmp_pn += delta + BOUND_MARGIN
+                self._tmp_pn -= self._free[1]
+                dl[s0:s0 + p * n] = self._tmp_pn.reshape(-1)
+
+    def set_scaling_cap(self, s_max: float) -> None:
+        """Upper bound of every s_i (1 normally; ramps to 0 for a stop along the path)."""
+        self.data.u[self.nu:self.nv] = s_max
+        self.data.l[self.nu:self.nv] = 0.0
+
+    def level_terms(self, level: str):
+        """(A, b) of one level's residual."""
+        return {'task': (self.A1, self.b1), 'scaling': (self.A2, self.b2),
+                'secondary': (self.A3, self.b3), 'smoothing': (self.A4, self.b4)}[level]
+
+    def set_cost(self, terms) -> None:
+        """P = sum w A'A, q = -sum w A'b over (weight, level) pairs."""
+        P, q = self.data.P, self.data.q
+        P[:] = 0.0
+        q[:] = 0.0
+        for w, level in terms:
+            A, b = self.level_terms(level)
+            if A.shape[0] == 0:
+                continue
+            np.matmul(A.T, A, out=self._AtA)
+            self._AtA *= w
+            P += self._AtA
+            np.matmul(A.T, b, out=self._Atb)
+            self._Atb *= w
+            q -= self._Atb
+
+    def lock(self, level: str, x: np.ndarray, tol: float) -> None:
+        """Keep level's residual within tol of its value at x in the later levels."""
+        if level == 'scaling':
+            s = x[self.nu:self.nv]
+            self.data.l[self.nu:self.nv] = np.maximum(s - tol, 0.0)
+            self.data.u[self.nu:self.nv] = np.minimum(s + tol, self.data.u[self.nu:self.nv])
+            return
+        A, _ = self.level_terms(level)
+        rows = self.lock_rows[level]
+        self.data.A[rows] = A
+        val = A @ x
+        self.data.l[rows] = val - tol
+        self.data.u[rows] = val + tol
+
+    def unlock_all(self) -> None:
+        """Free every lock row (start of a tick in the hierarchical form)."""
+        for rows in self.lock_rows.values():
+            self.data.l[rows] = -np.inf
+            self.data.u[rows] = np.inf

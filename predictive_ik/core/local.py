@@ -1,0 +1,21 @@
+"""The local method (9) at acceleration level, the paper's baseline (Flacco et al. [19]).
+
+The same tasks, priorities, limits and viability as the predictive method, imposed at the current
+instant only: one prediction instant tau_1 = T, so the task (5) is asked of qd(T) = qd0 + T qdd
+and the Jacobians are those of q(T). It is ``PredictiveIK`` with p = c = 1.
+"""
+from predictive_ik.config import IKConfig, RobotConfig, SolverConfig
+from predictive_ik.core.controller import PredictiveIK
+
+
+class LocalIK(PredictiveIK):
+    """Task-priority IK with scaling on the current instant (no horizon)."""
+
+    def __init__(self, kin, robot: RobotConfig, ik: IKConfig, solver: SolverConfig):
+        super().__init__(kin, robot, ik, solver, instants=[ik.period])
+
+
+def make_controller(kin, robot: RobotConfig, ik: IKConfig, solver: SolverConfig):
+    """The controller ik.method names: 'predictive' or 'local'."""
+    cls = LocalIK if ik.method == 'local' else PredictiveIK
+    return cls(kin, robot, ik, solver)
