@@ -1,4 +1,7 @@
 """Bags written with BagWriter read back with rosbags and with rclpy, in mcap and sqlite3."""
+import subprocess
+import sys
+
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path
 import numpy as np
@@ -151,3 +154,10 @@ def test_write_message_rosbags_object(tmp_path):
             bag.write_message('/s', k, msg_cls(data=float(k)))
         assert bag.count('/s') == 3
     np.testing.assert_array_equal(float64_arrays(read_bag(tmp_path / 'bag')).data, [0, 1, 2])
+
+
+def test_bags_package_is_ros_free():
+    code = ("import sys, predictive_ik.bags; "
+            "bad = [m for m in sys.modules if m.split('.')[0] in ('rclpy', 'sensor_msgs')]; "
+            "sys.exit(1 if bad else 0)")
+    assert subprocess.run([sys.executable, '-c', code]).returncode == 0

@@ -5,6 +5,9 @@ discovery timer). Each subscription adapts its QoS to the publishers, like ``ros
 TRANSIENT_LOCAL when every publisher is latched (so ``predictive_ik/path`` is caught even when
 it was sent before the recorder started), BEST_EFFORT when any publisher is best effort.
 Messages are stamped with the node clock on receipt (sim time when ``use_sim_time`` is set).
+``--duration`` counts from the recorder's start; note that discovering a publisher in another
+process took up to ~3 s with the loopback-only DDS profile (measured), so start the recorder
+before the run it should capture.
 """
 import argparse
 from datetime import datetime

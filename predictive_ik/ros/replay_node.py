@@ -22,6 +22,9 @@ REPLAY_PERIOD = 0.001
 REPLAY_DEPTH = 100
 #: Publisher history depth of latched topics: keep the last message only.
 LATCHED_DEPTH = 1
+#: Default wait before the first message [s]: discovery between two processes with the
+#: loopback-only DDS profile took 0-2.9 s here (periodic participant announcements, ~3 s).
+DISCOVERY_DELAY = 3.0
 
 
 class ReplayNode(Node):
@@ -96,7 +99,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('bag', help='bag directory')
     p.add_argument('--rate', type=float, default=1.0, help='playback speed factor')
     p.add_argument('--topics', nargs='+', default=None, help='topics to replay (default all)')
-    p.add_argument('--delay', type=float, default=0.5,
+    p.add_argument('--delay', type=float, default=DISCOVERY_DELAY,
                    help='seconds to wait for subscribers before the first message')
     return p
 

@@ -3,7 +3,9 @@
 Pattern of ros2/examples (Jazzy): ``rclpy.init``; build the node; spin a
 ``SingleThreadedExecutor`` (MultiThreadedExecutor is too slow in this rclpy) until shutdown or
 until the node sets ``done``; ``KeyboardInterrupt`` and ``ExternalShutdownException`` end the
-spin quietly; ``finally`` destroys the node and calls ``rclpy.try_shutdown``.
+spin quietly, and so does an error raised by a callback that ran after the signal handler had
+already shut the context down (e.g. "publisher's context is invalid"); ``finally`` destroys
+the node and calls ``rclpy.try_shutdown``.
 """
 import argparse
 import importlib
@@ -72,6 +74,9 @@ def run(make_node: Callable[[], object], args: Optional[List[str]] = None) -> in
             executor.spin_once(timeout_sec=SPIN_SLICE)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except Exception:  # noqa: BLE001 - a callback racing the SIGINT/SIGTERM shutdown
+        if rclpy.ok():
+            raise
     finally:
         if node is not None:
             node.destroy_node()
