@@ -96,3 +96,41 @@ def test_replay_count_order_and_rate(tmp_path):
     assert elapsed >= (n - 1) * dt_ns * 1e-9 / rate
     stamps = np.array(probe.stamps_ns[topic])
     assert np.all(np.diff(stamps) >= 0)
+
+
+def test_record_then_replay_keeps_latched_path(tmp_path):
+    """A recorded run (latched path + stream) replays with the recorded QoS."""
+    with RosEnv() as env:
+        talker = env.node('talker')
+        path_pub = talker.create_publisher(Path, 'predictive_ik/path',
+                                           qos_profile(1, transient_local=True))
+        s_pub = talker.create_publisher(Float64, 'predictive_ik/scaling', 10)
+        rec = env.add(RecordNode(tmp_path / 'bag',
+                                 topics=['predictive_ik/path', 'predictive_ik/scaling'],
+                                 context=env.context, namespace=env.namespace))
+        path_pub.publish(points_to_path(np.eye(3), [0.0, 1.0, 2.0]))
+        assert env.spin_until(lambda: len(rec.recorded_topics) == 2
+                              and s_pub.get_subscription_count() == 1, TIMEOUT)
+        for k in range(10):
+            s_pub.publish(Float64(data=0.1 * k))
+        s_topic = env.namespace + '/predictive_ik/scaling'
+        p_topic = env.namespace + '/predictive_ik/path'
+        assert env.spin_until(lambda: rec.bag.count(s_topic) == 10
+                              and rec.bag.count(p_topic) == 1, TIMEOUT)
+        env.executor.remove_node(rec)
+        rec.destroy_node()
+        env.nodes.remove(rec)
+        talker.destroy_publisher(path_pub)
+        talker.destroy_publisher(s_pub)
+
+        replay = env.add(ReplayNode(tmp_path / 'bag', rate=10.0, context=env.context,
+                                    namespace=env.namespace))
+        assert env.spin_until(lambda: replay.done, TIMEOUT)
+        # subscribers that join after the replay: only the latched path is still there
+        probe = env.probe()
+        paths = probe.listen(p_topic, Path, qos=qos_profile(1, transient_local=True))
+        late = probe.listen(s_topic, Float64, qos=100)
+        assert env.spin_until(lambda: len(paths) == 1, TIMEOUT)
+        env.spin_for(0.2)
+    assert len(paths[0].poses) == 3 and late == []
+    assert replay.published == 11
