@@ -7,8 +7,8 @@ from predictive_ik.errors import InputError
 from predictive_ik.paths import path_x1, path_x2, TimingLaw
 from predictive_ik.ros.conversions import path_to_points
 from predictive_ik.ros.runner import qos_profile
-from predictive_ik.ros.send_path import (resolve_path, sample_path, SendPathNode, SPACING,
-                                         sigma_of_fraction)
+from predictive_ik.ros.send_path import (resolve_path, sample_path, SendPathNode,
+                                         sigma_of_fraction, SPACING)
 from ros_harness import RosEnv
 
 TIMEOUT = 5.0  # [s]

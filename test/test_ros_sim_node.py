@@ -1,7 +1,7 @@
 """sim_node in process: holds home without a command, follows a small commanded motion."""
+from geometry_msgs.msg import PoseStamped
 import numpy as np
 import pytest
-from geometry_msgs.msg import PoseStamped
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -16,6 +16,8 @@ TIMEOUT = 5.0  # [s] bound of each wait
 CONFIG = load_config()
 HOME = CONFIG.robot.q_home
 DELTA = 0.05  # commanded step of every joint [rad]
+SETTLE_TICKS = 1000  # ticks after the first command: the P-PI step response settles in ~0.5 s
+STAMP_SLACK_NS = 2_000_000  # [ns] the last states may still be in flight
 
 
 @pytest.fixture
@@ -56,15 +58,25 @@ def test_holds_home_and_follows_command(env):
     n_before = len(states)
     msg = arrays_to_trajectory_point(target, np.zeros(9), np.zeros(9))
 
+    first_tick = []
+
     def keep_commanding():
         pub.publish(msg)
-        return sim.ticks >= 800 + n_before
+        if sim.commands_received and not first_tick:
+            first_tick.append(sim.ticks)
+        return bool(first_tick) and sim.ticks >= first_tick[0] + SETTLE_TICKS
 
     assert env.spin_until(keep_commanding, TIMEOUT)
-    assert sim.commands_received > 0
+    # wait for the states published up to now (same clock: the sim stamps with its node clock)
+    t_end = sim.get_clock().now().nanoseconds - STAMP_SLACK_NS
+
+    def stamp_ns(m):
+        return m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec
+
+    assert env.spin_until(lambda: stamp_ns(states[-1]) >= t_end, TIMEOUT)
     q_after = np.array([mapper.read(m)[0] for m in states[n_before:]])
     err_end = np.max(np.abs(q_after[-1] - target))
-    assert err_end < 0.2 * DELTA, err_end
+    assert err_end < 0.05 * DELTA, err_end
     assert np.all(q_after >= CONFIG.robot.q_min) and np.all(q_after <= CONFIG.robot.q_max)
     np.testing.assert_allclose(sim.q_ref, target)
 
