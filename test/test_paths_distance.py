@@ -73,7 +73,8 @@ def test_generic_matches_arc_closed_form_outside_the_arc():
 @pytest.mark.parametrize('name', ['X2', 'X2p', 'spline'])
 def test_generic_normal_offsets(name):
     path = {'X2': path_x2(), 'X2p': paper_path('X2', 5),
-            'spline': SplinePath([[0, 0, 0], [0.3, 0.1, 0], [0.4, 0.4, 0.2], [0.1, 0.5, 0.4]])}[name]
+            'spline': SplinePath([[0, 0, 0], [0.3, 0.1, 0], [0.4, 0.4, 0.2],
+                                  [0.1, 0.5, 0.4]])}[name]
     rng = np.random.default_rng(4)
     X, offset = _normal_offsets(path, rng, 2000, 0.01)
     d = distance_to_path(path, X)

@@ -50,7 +50,8 @@ def test_x2_endpoints_and_formula():
     assert np.all(np.diff(pts[:, 0]) < 0.0)  # x runs monotonically from 0.5 to 0
     # Length against an independent dense polyline of z(x) (converges from below).
     x = np.linspace(0.5, 0.0, 400001)
-    poly = np.column_stack((x, np.full_like(x, 0.1), 1.2 + 0.2 * np.sin(4 * np.pi - 8 * np.pi * x)))
+    z = 1.2 + 0.2 * np.sin(4 * np.pi - 8 * np.pi * x)
+    poly = np.column_stack((x, np.full_like(x, 0.1), z))
     ref = np.sum(np.linalg.norm(np.diff(poly, axis=0), axis=1))
     assert p.length == pytest.approx(ref, abs=1e-9)
     assert p.length > ref

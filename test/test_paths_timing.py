@@ -116,9 +116,10 @@ def test_evaluate_writes_into_given_arrays(index):
     np.testing.assert_array_equal(xd2, ref[1][:3])
 
 
-def test_circle_evaluate_does_not_allocate():
+@pytest.mark.parametrize('name', ['X1', 'X2'])
+def test_evaluate_does_not_allocate(name):
     # With many sigmas any new data array would be tens of kB; views and scalars are < 1 kB.
-    tr = Trajectory(path_x1(), 2.0)
+    tr = Trajectory(paper_path(name), 2.0)
     k = 4000
     s = np.linspace(0, 2, k)
     x, xd, xdd = np.empty((k, 3)), np.empty((k, 3)), np.empty((k, 3))

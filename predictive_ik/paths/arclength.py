@@ -1,25 +1,27 @@
 """Arc-length re-parameterisation of curves given in another parameter u.
 
 A curve c(u), u in [u0, u1], with speed |c'(u)| > 0 has the arc length
-l(u) = integral_{u0}^{u} |c'(v)| dv. At construction the range of u is cut into small segments
-(aligned with the curve's own break points, e.g. spline knots) and l is tabulated at the segment
-ends by 8-point Gauss-Legendre quadrature per segment (exact to rounding for these smooth,
-short segments). The inverse u(l) is then evaluated as
+l(u) = integral_{u0}^{u} |c'(v)| dv. At construction:
 
-1. a quintic Hermite interpolant of the table in l, using the exact derivatives
-   du/dl = 1 / |c'| and d^2u/dl^2 = -(c'.c'') / |c'|^4 at the nodes, then
-2. if needed, Newton steps on l(u) - l = 0, where l(u) = l_i + Gauss-Legendre integral over
-   [u_i, u]. The number of steps (0 for X1/X2 and smooth splines) is chosen at construction:
-   the fewest for which the inversion error |l(u(l)) - l| at every segment midpoint is below
-   ``INVERSION_TOLERANCE``,
+1. the range of u is cut into small segments (aligned with the curve's own break points, e.g.
+   spline knots) and l is tabulated at the segment ends by 8-point Gauss-Legendre quadrature
+   per segment (exact to rounding for these smooth, short segments);
+2. that table is inverted at equally spaced arc lengths l_j = j h (quintic Hermite guess from
+   the exact derivatives du/dl = 1 / |c'| and d^2u/dl^2 = -(c'.c'') / |c'|^4, then Newton on
+   l(u) = l_j with l(u) = l_i + Gauss-Legendre integral over [u_i, u]);
+3. each interval [l_j, l_j+1] gets the quintic Hermite polynomial of u in l through the values
+   and first two derivatives at its ends.
 
-so that u(l) inverts l(u) to rounding. The point p(l) = c(u(l)) lies exactly on the curve and
-the derivatives come from the chain rule:
+u(l) is then that polynomial (index floor(l / h), Horner evaluation: no search, no
+allocation), followed by Newton steps only if needed: their number (0 for X1, X2, their
+perturbations and smooth splines) is the fewest for which |l(u(l)) - l| at every interval
+midpoint is below ``INVERSION_TOLERANCE``. So u(l) inverts l(u) to rounding, the point
+p(l) = c(u(l)) lies exactly on the curve and the derivatives follow from the chain rule:
 
     p'(l) = c' / |c'|,        p''(l) = (c'' - (c''.t) t) / |c'|^2,   t = p'(l).
 
-Evaluation allocates a few small temporaries of the size of the query (searchsorted indices,
-k x 8 quadrature nodes); it does not grow with the table.
+The generic :meth:`ArcLengthPath.evaluate_into` allocates a few temporaries of the size of the
+query; :class:`~predictive_ik.paths.sine.SinePath` overrides it allocation-free.
 """
 import abc
 from typing import Optional, Sequence, Tuple
@@ -27,7 +29,7 @@ from typing import Optional, Sequence, Tuple
 import numpy as np
 
 from predictive_ik.errors import InputError
-from predictive_ik.paths.geometric import GeometricPath
+from predictive_ik.paths.geometric import GeometricPath, Scratch
 
 # Gauss-Legendre order per table segment; with segments far shorter than the curvature radius
 # the quadrature error is at rounding level.
@@ -40,6 +42,13 @@ _GL_HW = 0.5 * _GL_W           # weights for [0, 1]
 INVERSION_TOLERANCE = 1e-12
 # At most this many Newton steps are added to reach it.
 MAX_NEWTON_STEPS = 3
+# Longest table segment [m] (u table and uniform-l table): far below the curvature radii of
+# X2 (about 8 mm) and of reasonable point paths, so no Newton step is needed at run time.
+MAX_SEGMENT_LENGTH = 2.5e-4
+# Samples per break interval of the polyline that estimates its length.
+_PROBE_SAMPLES = 64
+# Newton steps used when building the uniform-l table from the u table.
+_BUILD_NEWTON_STEPS = 2
 
 
 class ArcLengthPath(GeometricPath):
@@ -56,13 +65,23 @@ class ArcLengthPath(GeometricPath):
         """c(u), c'(u), c''(u) at native parameters ``u`` (k,), into (k, 3) arrays."""
 
     # ------------------------------------------------------------------ table
-    def _build_table(self, breaks: Sequence[float], segments_per_interval: int) -> None:
-        """Tabulate l(u) on ``segments_per_interval`` equal segments between the breaks."""
+    def _build_table(self, breaks: Sequence[float], min_segments_per_interval: int) -> None:
+        """Tabulate l(u) on equal segments between the breaks.
+
+        Each break interval gets at least ``min_segments_per_interval`` segments, and enough
+        for segments of at most ``MAX_SEGMENT_LENGTH`` (from a polyline length estimate).
+        """
         breaks = np.asarray(breaks, dtype=float)
-        n = int(segments_per_interval)
-        frac = np.linspace(0.0, 1.0, n + 1)[:-1]
-        u = (breaks[:-1, None] + np.diff(breaks)[:, None] * frac[None, :]).reshape(-1)
-        u = np.append(u, breaks[-1])
+        probe = np.linspace(0.0, 1.0, _PROBE_SAMPLES + 1)
+        pieces = []
+        for a, b in zip(breaks[:-1], breaks[1:]):
+            pu = a + (b - a) * probe
+            pp = np.empty((pu.size, 3))
+            self.native_evaluate(pu, pp)
+            est = float(np.sum(np.linalg.norm(np.diff(pp, axis=0), axis=1)))
+            n = max(int(min_segments_per_interval), int(np.ceil(est / MAX_SEGMENT_LENGTH)))
+            pieces.append(a + (b - a) * np.linspace(0.0, 1.0, n + 1)[:-1])
+        u = np.append(np.concatenate(pieces), breaks[-1])
         h = np.diff(u)
         nodes = (u[:-1, None] + h[:, None] * _GL_T[None, :]).reshape(-1)
         speed = self._speed(nodes).reshape(-1, GAUSS_ORDER)
@@ -84,7 +103,34 @@ class ArcLengthPath(GeometricPath):
         self._length = float(ell[-1])
         for a in (self._tab_u, self._tab_ell, self._tab_du, self._tab_ddu, self._tab_h):
             a.setflags(write=False)
-        mid = 0.5 * (ell[:-1] + ell[1:])
+        self._scratch = Scratch()
+        # Uniform-l table: u, du/dl, d^2u/dl^2 at l_j = j h, then per-interval coefficients.
+        n = max(self._tab_h.size, int(np.ceil(self._length / MAX_SEGMENT_LENGTH)))
+        ell_j = np.linspace(0.0, self._length, n + 1)
+        u_j = self._invert_u_table(ell_j, _BUILD_NEWTON_STEPS)
+        p = np.empty((n + 1, 3))
+        d1 = np.empty((n + 1, 3))
+        d2 = np.empty((n + 1, 3))
+        self.native_evaluate(u_j, p, d1, d2)
+        s = np.linalg.norm(d1, axis=1)
+        h = self._length / n
+        m = h / s                                              # h du/dl
+        q = -h * h * np.einsum('ij,ij->i', d1, d2) / s ** 4   # h^2 d^2u/dl^2
+        du = np.diff(u_j)
+        m0, m1, q0, q1 = m[:-1], m[1:], q[:-1], q[1:]
+        coef = np.empty((6, n))
+        coef[0] = u_j[:-1]
+        coef[1] = m0
+        coef[2] = 0.5 * q0
+        coef[3] = 10.0 * du - 6.0 * m0 - 4.0 * m1 - 1.5 * q0 + 0.5 * q1
+        coef[4] = -15.0 * du + 8.0 * m0 + 7.0 * m1 + 1.5 * q0 - q1
+        coef[5] = 6.0 * du - 3.0 * m0 - 3.0 * m1 - 0.5 * q0 + 0.5 * q1
+        self._coef = np.ascontiguousarray(coef.T)              # (n, 6), row per interval
+        self._coef.setflags(write=False)
+        self._n_ell = n
+        self._inv_h_ell = n / self._length
+        self._u_lo, self._u_hi = float(u[0]), float(u[-1])
+        mid = ell_j[:-1] + 0.5 * h
         self._newton_steps = 0
         while True:
             err = np.max(np.abs(self.ell_of_native(self.native_of_ell(mid)) - mid))
@@ -136,8 +182,8 @@ class ArcLengthPath(GeometricPath):
         speed = self._speed(nodes.reshape(-1)).reshape(-1, GAUSS_ORDER)
         return self._tab_ell[i] + du * (speed @ _GL_HW)
 
-    def native_of_ell(self, ells) -> np.ndarray:
-        """u(l): quintic Hermite guess from the table, then Newton on l(u) = l."""
+    def _invert_u_table(self, ells: np.ndarray, newton_steps: int) -> np.ndarray:
+        """u(l) from the u table: quintic Hermite guess, then Newton (construction only)."""
         ells = np.clip(np.asarray(ells, dtype=float).reshape(-1), 0.0, self._length)
         i = np.clip(np.searchsorted(self._tab_ell, ells, side='right') - 1,
                     0, self.table_size - 1)
@@ -154,13 +200,60 @@ class ArcLengthPath(GeometricPath):
              + (10.0 * t3 - 15.0 * t4 + 6.0 * t5) * self._tab_u[j]
              + h * (-4.0 * t3 + 7.0 * t4 - 3.0 * t5) * self._tab_du[j]
              + h * h * 0.5 * (t3 - 2.0 * t4 + t5) * self._tab_ddu[j])
-        lo = self._tab_u[i]
-        hi = self._tab_u[j]
-        for _ in range(self._newton_steps):
-            np.clip(u, lo, hi, out=u)
-            u -= (self._ell_from_segment(u, i) - ells) / self._speed(u)
-        np.clip(u, lo, hi, out=u)
+        return self._newton(u, ells, newton_steps)
+
+    def _newton(self, u: np.ndarray, ells: np.ndarray, steps: int) -> np.ndarray:
+        """Newton steps u <- u - (l(u) - l) / |c'(u)|, kept within the u range."""
+        for _ in range(steps):
+            np.clip(u, self._tab_u[0], self._tab_u[-1], out=u)
+            u -= (self.ell_of_native(u) - ells) / self._speed(u)
+        np.clip(u, self._tab_u[0], self._tab_u[-1], out=u)
         return u
+
+    def native_of_ell_into(self, ells: np.ndarray, out_u: np.ndarray) -> None:
+        """u(l) at the arc lengths ``ells`` (k,) [m] (clamped to [0, L]) into ``out_u`` (k,).
+
+        Allocation-free when no Newton step is needed (see the module docstring).
+        """
+        f, idx, cf, c0, c1, c2, c3, c4, c5 = self._scratch.memo(
+            'inverse', ells.shape[0], self._inverse_views)
+        np.multiply(ells, self._inv_h_ell, out=f)
+        np.maximum(f, 0.0, out=f)
+        np.minimum(f, float(self._n_ell), out=f)
+        np.floor(f, out=out_u)
+        np.minimum(out_u, float(self._n_ell - 1), out=out_u)
+        np.copyto(idx, out_u, casting='unsafe')
+        f -= out_u                                   # local t in [0, 1]
+        # out must be contiguous and mode not 'raise', or numpy buffers the output.
+        np.take(self._coef, idx, axis=0, out=cf, mode='clip')
+        np.multiply(c5, f, out=out_u)
+        out_u += c4
+        out_u *= f
+        out_u += c3
+        out_u *= f
+        out_u += c2
+        out_u *= f
+        out_u += c1
+        out_u *= f
+        out_u += c0
+        if self._newton_steps:
+            out_u[...] = self._newton(out_u.copy(), np.clip(ells, 0.0, self._length),
+                                      self._newton_steps)
+        else:
+            np.maximum(out_u, self._u_lo, out=out_u)
+            np.minimum(out_u, self._u_hi, out=out_u)
+
+    def _inverse_views(self, k: int) -> tuple:
+        sc = self._scratch
+        cf = sc.get('coef', k, 6)
+        return (sc.get('f', k), sc.get('idx', k, dtype=np.intp), cf) + tuple(cf.T)
+
+    def native_of_ell(self, ells) -> np.ndarray:
+        """u(l) (see :meth:`native_of_ell_into`), as a new array."""
+        ells = np.ascontiguousarray(np.asarray(ells, dtype=float).reshape(-1))
+        out = np.empty_like(ells)
+        self.native_of_ell_into(ells, out)
+        return out
 
     # ------------------------------------------------------------------ evaluation
     def evaluate_into(self, ells, out_p, out_t=None, out_k=None) -> None:

@@ -110,7 +110,7 @@ class CirclePath(GeometricPath):
     def evaluate_into(self, ells, out_p, out_t=None, out_k=None) -> None:
         """Closed form; allocation-free (work arrays are reused)."""
         k = ells.shape[0]
-        ell3 = self._scratch.get('ell3', k, 3)
+        ell3 = self._scratch.memo('ell3', k, self._ell3_view)[0]
         ell3[:, 0] = ells
         ell3[:, 1] = ells
         ell3[:, 2] = ells
@@ -120,27 +120,33 @@ class CirclePath(GeometricPath):
 
     def evaluate_tiled(self, ell3, out_p, out_t=None, out_k=None) -> None:
         """Closed form on (k, 3) arrays only; allocation-free. ``ell3`` is not clamped."""
-        k = ell3.shape[0]
-        sc = self._scratch
-        th = sc.get('theta', k, 3)
-        c = sc.get('cos', k, 3)
-        s = sc.get('sin', k, 3)
-        tmp = sc.get('tmp', k, 3)
+        th, c, s, tmp, Re1, Re2, center, neg_e1, e2 = self._scratch.memo(
+            'tiled', ell3.shape[0], self._tiled_views)
         np.multiply(ell3, 1.0 / self._radius, out=th)
         th += self._theta0
         np.cos(th, out=c)
         np.sin(th, out=s)
-        np.multiply(c, sc.tile('Re1', k, self._Re1), out=out_p)
-        np.multiply(s, sc.tile('Re2', k, self._Re2), out=tmp)
+        np.multiply(c, Re1, out=out_p)
+        np.multiply(s, Re2, out=tmp)
         out_p += tmp
         if out_k is not None:
             # p'' = -(p - c) / R^2, from the radial part before the centre is added.
             np.multiply(out_p, -1.0 / self._radius ** 2, out=out_k)
-        out_p += sc.tile('center', k, self._center)
+        out_p += center
         if out_t is not None:
-            np.multiply(s, sc.tile('-e1', k, self._neg_e1), out=out_t)
-            np.multiply(c, sc.tile('e2', k, self._e2), out=tmp)
+            np.multiply(s, neg_e1, out=out_t)
+            np.multiply(c, e2, out=tmp)
             out_t += tmp
+
+    def _ell3_view(self, k: int) -> tuple:
+        return (self._scratch.get('ell3', k, 3),)
+
+    def _tiled_views(self, k: int) -> tuple:
+        sc = self._scratch
+        return (sc.get('theta', k, 3), sc.get('cos', k, 3), sc.get('sin', k, 3),
+                sc.get('tmp', k, 3), sc.tile('Re1', k, self._Re1), sc.tile('Re2', k, self._Re2),
+                sc.tile('center', k, self._center), sc.tile('-e1', k, self._neg_e1),
+                sc.tile('e2', k, self._e2))
 
     def exact_distance(self, X) -> np.ndarray:
         """Distance of X (N, 3) [m] to the circle (or the arc, if turns < 1), closed form.

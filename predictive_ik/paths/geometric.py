@@ -34,17 +34,31 @@ class Scratch:
     def __init__(self, capacity: int = 8):
         self._capacity = int(capacity)
         self._buffers: Dict[Tuple[str, int], np.ndarray] = {}
+        self._memo: Dict[Tuple[str, int], tuple] = {}
 
-    def get(self, name: str, k: int, width: int = 0) -> np.ndarray:
+    def get(self, name: str, k: int, width: int = 0, dtype=float) -> np.ndarray:
         """A view of shape (k,) (``width`` 0) or (k, width) of the work array ``name``."""
         key = (name, width)
         buf = self._buffers.get(key)
         if buf is None or buf.shape[0] < k:
             self._capacity = max(self._capacity, k)
             shape = (self._capacity,) if width == 0 else (self._capacity, width)
-            buf = np.zeros(shape)
+            buf = np.zeros(shape, dtype=dtype)
             self._buffers[key] = buf
         return buf[:k]
+
+    def memo(self, tag: str, k: int, build):
+        """The tuple ``build(k)`` of work views, built once per (tag, k) and then reused.
+
+        Saves the per-view look-ups on the hot path; views stay valid when buffers grow
+        (they keep the old buffers alive), so each tuple is consistent in itself.
+        """
+        key = (tag, k)
+        views = self._memo.get(key)
+        if views is None:
+            views = build(k)
+            self._memo[key] = views
+        return views
 
     def tile(self, name: str, k: int, row: np.ndarray) -> np.ndarray:
         """A (k, len(row)) view of a constant array whose every row is ``row``.

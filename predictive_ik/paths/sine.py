@@ -66,7 +66,10 @@ class SinePath(ArcLengthPath):
         self._Aw = self._A * self._w
         self._Aw1 = self._A * self._omega * self._w
         self._Aw2 = -self._A * self._omega ** 2 * self._w
-        for a in (self._D, self._Aw, self._Aw1, self._Aw2):
+        self._basis = np.vstack((self._S, self._D, self._w))   # rows S, D, w
+        self._DD = float(self._D @ self._D)
+        self._Dw = float(self._D @ self._w)
+        for a in (self._D, self._Aw, self._Aw1, self._Aw2, self._basis):
             a.setflags(write=False)
         self._build_table([0.0, 1.0], SINE_TABLE_SEGMENTS)
 
@@ -82,6 +85,61 @@ class SinePath(ArcLengthPath):
             out_d1 += self._D
         if out_d2 is not None:
             np.multiply(s[:, None], self._Aw2, out=out_d2)
+
+    def evaluate_into(self, ells, out_p, out_t=None, out_k=None) -> None:
+        """Closed-form chain rule, allocation-free (work arrays are reused).
+
+        With a = phi + 2 pi n u, q = A 2 pi n cos(a), r = -A (2 pi n)^2 sin(a) and the speed
+        s = |c'| = sqrt(|D|^2 + 2 (D.w) q + q^2), every output is a combination of S, D, w:
+
+            p   = S + u D + A sin(a) w
+            p'  = (D + q w) / s
+            p'' = (r / s^2) (w - g (D + q w) / s^2),    g = D.w + q,
+
+        evaluated as one (k, 3) x (3, 3) product each.
+        """
+        u, arg, sn, C, C0, C1, C2, q, inv_s, a, b = self._scratch.memo(
+            'eval', ells.shape[0], self._eval_views)
+        self.native_of_ell_into(ells, u)
+        np.multiply(u, self._omega, out=arg)
+        arg += self._phi
+        np.sin(arg, out=sn)
+        C0.fill(1.0)
+        C1[...] = u
+        np.multiply(sn, self._A, out=C2)
+        np.matmul(C, self._basis, out=out_p)
+        if out_t is None and out_k is None:
+            return
+        np.cos(arg, out=q)
+        q *= self._A * self._omega
+        np.add(q, 2.0 * self._Dw, out=inv_s)
+        inv_s *= q
+        inv_s += self._DD
+        np.sqrt(inv_s, out=inv_s)
+        np.divide(1.0, inv_s, out=inv_s)
+        C0.fill(0.0)
+        if out_t is not None:
+            C1[...] = inv_s
+            np.multiply(q, inv_s, out=C2)
+            np.matmul(C, self._basis, out=out_t)
+        if out_k is not None:
+            np.multiply(inv_s, inv_s, out=b)                  # 1 / s^2
+            np.multiply(sn, -self._A * self._omega ** 2, out=a)
+            a *= b                                            # r / s^2
+            np.add(q, self._Dw, out=arg)                      # g
+            b *= arg                                          # g / s^2
+            np.multiply(a, b, out=C1)
+            np.negative(C1, out=C1)                           # -a b (D)
+            np.multiply(b, q, out=C2)
+            np.subtract(1.0, C2, out=C2)
+            C2 *= a                                           # a (1 - b q) (w)
+            np.matmul(C, self._basis, out=out_k)
+
+    def _eval_views(self, k: int) -> tuple:
+        sc = self._scratch
+        C = sc.get('C', k, 3)
+        return (sc.get('u', k), sc.get('arg', k), sc.get('sin', k), C, C[:, 0], C[:, 1],
+                C[:, 2], sc.get('q', k), sc.get('inv_s', k), sc.get('a', k), sc.get('b', k))
 
     def parameters(self) -> dict:
         return {'start': self._S.tolist(), 'end': self._E.tolist(), 'amplitude': self._A,

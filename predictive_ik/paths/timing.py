@@ -70,8 +70,8 @@ class TimingLaw:
         """
         k = sigmas.shape[0]
         w = sigmas.shape[1] if sigmas.ndim == 2 else 0
-        tau = self._scratch.get('tau', k, w)
-        a = self._scratch.get('a', k, w)
+        tau, a, b = self._scratch.memo(('w%d' % w), k, self._views_1 if w == 0 else
+                                       self._views_3 if w == 3 else self._views_w(w))
         np.multiply(sigmas, self._inv_T, out=tau)
         np.maximum(tau, 0.0, out=tau)
         np.minimum(tau, 1.0, out=tau)
@@ -84,7 +84,6 @@ class TimingLaw:
         out_eta *= tau
         out_eta *= a
         if out_deta is not None or out_ddeta is not None:
-            b = self._scratch.get('b', k, w)
             np.subtract(1.0, tau, out=b)          # 1 - tau
             np.multiply(tau, b, out=a)            # tau (1 - tau)
             if out_ddeta is not None:
@@ -95,6 +94,16 @@ class TimingLaw:
             if out_deta is not None:
                 np.multiply(a, a, out=out_deta)
                 out_deta *= 30.0 * self._inv_T
+
+    def _views_w(self, w: int):
+        sc = self._scratch
+        return lambda k: (sc.get('tau', k, w), sc.get('a', k, w), sc.get('b', k, w))
+
+    def _views_1(self, k: int) -> tuple:
+        return self._views_w(0)(k)
+
+    def _views_3(self, k: int) -> tuple:
+        return self._views_w(3)(k)
 
     def __repr__(self) -> str:
         return f'TimingLaw(t_tot={self._T!r})'

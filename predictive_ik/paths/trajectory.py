@@ -73,34 +73,33 @@ class Trajectory:
                  out_xdd: Optional[np.ndarray] = None) -> None:
         """Write x, x', x'' at the nominal times ``sigmas`` (k,) [s] into (k, 3) arrays.
 
-        Hot path: nothing is returned and, for the circle, nothing is allocated (work arrays
-        are kept between calls, grown if k increases). Table-based paths (sine, spline)
-        allocate a few temporaries of size k (see :mod:`predictive_ik.paths.arclength`).
-        ``sigmas`` must be a float array of shape (k,); shapes are not re-checked here.
+        Hot path: nothing is returned and, for the circle and the sine, no array is allocated
+        (work arrays are kept per k, grown if k increases; only same-shape numpy operations,
+        which need no iterator buffers). The spline allocates a few temporaries of size k
+        (scipy evaluation). ``sigmas`` must be a float array of shape (k,); shapes are not
+        re-checked here. Not thread-safe (shared work arrays).
         """
-        k = sigmas.shape[0]
-        sc = self._scratch
+        sig, eta, deta, ddeta, tmp = self._scratch.memo('eval', sigmas.shape[0], self._views)
         # Every per-instant quantity is kept repeated in 3 columns, so that all operations
         # are same-shape (k, 3) ones: numpy allocates iterator buffers for broadcasting.
-        sig = sc.get('sigma', k, 3)
         sig[:, 0] = sigmas
         sig[:, 1] = sigmas
         sig[:, 2] = sigmas
-        eta = sc.get('eta', k, 3)
-        deta = sc.get('deta', k, 3)
-        ddeta = sc.get('ddeta', k, 3) if out_xdd is not None else None
-        self._timing.evaluate_into(sig, eta, deta, ddeta)
+        self._timing.evaluate_into(sig, eta, deta, ddeta if out_xdd is not None else None)
         eta *= self._L          # l, in [0, L]
         deta *= self._L         # L eta'
         self._path.evaluate_tiled(eta, out_x, out_xd, out_xdd)
         if out_xdd is not None:
             ddeta *= self._L    # L eta''
-            tmp = sc.get('tmp', k, 3)
             np.multiply(deta, deta, out=eta)
             out_xdd *= eta
             np.multiply(out_xd, ddeta, out=tmp)
             out_xdd += tmp
         out_xd *= deta
+
+    def _views(self, k: int) -> tuple:
+        sc = self._scratch
+        return tuple(sc.get(name, k, 3) for name in ('sigma', 'eta', 'deta', 'ddeta', 'tmp'))
 
     def sample(self, sigmas) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(x, x', x'') at ``sigmas`` (k,) [s] as new (k, 3) arrays (off-line use)."""
