@@ -26,8 +26,9 @@ predictive_ik:
       task_dim: 3                 # m: 3 position, 6 pose
       secondary_task: elbow_height  # elbow_height | joint_range | minimum_norm | none
       viability_rho: 1.0          # |rho| = viability_rho * |Qdd| in (23)-(24)
-      hierarchy_tolerance: 1.0e-6 # how far a later level may move an earlier level's optimum
+      hierarchy_tolerance: 0.0    # how far a later level may move an earlier level's residual
       smoothing: 1.0e-4           # weight of the move-determining level w4 (core/formulation.py)
+      preview: nominal            # x'(sigma0 + tau_i) as (19) (nominal) | sigma0 + cumsum(s dtau) (scaled)
       stop_time: 0.3              # s ramps from its value to 0 in this time on a stop request [s]
     solver:
       backend: daqp               # daqp | osqp (see README: OSQP misses the applied-move accuracy)

@@ -112,11 +112,13 @@ class IKConfig:
     task_dim: int = 3
     secondary_task: str = 'elbow_height'
     viability_rho: float = 1.0
-    hierarchy_tolerance: float = 1e-6
+    hierarchy_tolerance: float = 0.0
     smoothing: float = 1e-4
     stop_time: float = 0.3
+    preview: str = 'nominal'
 
     def __post_init__(self):
+        _choice('ik.preview', self.preview, ('nominal', 'scaled'))
         _choice('ik.method', self.method, ('predictive', 'local'))
         _choice('ik.formulation', self.formulation, ('hierarchical', 'weighted'))
         _choice('ik.secondary_task', self.secondary_task,
@@ -139,7 +141,9 @@ class IKConfig:
             raise ConfigError(f'ik.clik_gain must be >= 0, got {self.clik_gain!r}')
         if not 0.0 < self.viability_rho <= 1.0:
             raise ConfigError(f'ik.viability_rho must be in (0, 1], got {self.viability_rho!r}')
-        _positive('ik.hierarchy_tolerance', self.hierarchy_tolerance)
+        if not self.hierarchy_tolerance >= 0.0:
+            raise ConfigError(f'ik.hierarchy_tolerance must be >= 0, got '
+                              f'{self.hierarchy_tolerance!r}')
         if self.smoothing < 0.0:
             raise ConfigError(f'ik.smoothing must be >= 0, got {self.smoothing!r}')
         _positive('ik.stop_time', self.stop_time)

@@ -24,8 +24,9 @@ from predictive_ik.errors import InputError
 #: (solver tolerance; the tests check limits to 1e-6).
 LIMIT_SLACK = 1e-7
 #: (the QP keeps BOUND_MARGIN = 1e-6 inside the limits, see core/formulation.py)
-#: DAQP's proximal weight on the singular levels of (20) (it converges to an exact minimiser).
-PROXIMAL_WEIGHT = 1e-6
+#: Diagonal added to the singular Hessians of the earlier levels of (20) for DAQP; it picks one
+#: of the level's minimisers, whose residual the later levels then keep within the tolerance.
+LEVEL_REGULARISATION = 1e-9
 
 
 @dataclass
@@ -88,8 +89,8 @@ class PredictiveIK:
                 ['secondary'] if ik.secondary_task != 'none' else []) + ['smoothing']
             self.backends = {lv: make_backend(self.qp.data, solver) for lv in self.levels}
             for lv in self.levels[:-1]:     # only the last level's Hessian is definite
-                if hasattr(self.backends[lv], 'eps_prox'):
-                    self.backends[lv].eps_prox = PROXIMAL_WEIGHT
+                if hasattr(self.backends[lv], 'regularisation'):
+                    self.backends[lv].regularisation = LEVEL_REGULARISATION
         else:
             lam1, lam2, lam3 = ik.weights
             self.weighted_terms = [(lam1, 'task'), (lam2, 'scaling'), (lam3, 'secondary'),
@@ -105,6 +106,8 @@ class PredictiveIK:
         self._xdes = np.zeros((p, 3))
         self._xd_des = np.zeros((p, 3))
         self._sig = np.zeros(p)
+        self._dtau = np.diff(np.concatenate(([0.0], self.horizon.tau)))
+        self._scaled_preview = ik.preview == 'scaled'
         self._ec = np.zeros(self.m)
         self._Jm = np.zeros((p, self.m, n))
         self._Jez = np.zeros((p, n))
@@ -137,6 +140,8 @@ class PredictiveIK:
             if val is not None and d < self.order:
                 self.z[:, d] = val
         self.plan[:] = 0.0
+        self.x[:] = 0.0
+        self.x[self.qp.nu:] = 1.0
         self._u[:] = 0.0
         self._write_command()
 
@@ -250,7 +255,12 @@ class PredictiveIK:
 
     def _task_terms(self, measured_tcp) -> None:
         kin, m, p = self.kin, self.m, self.horizon.p
-        np.add(self.cmd.sigma, self.horizon.tau, out=self._sig)
+        if self._scaled_preview:     # where the path will be: sigma0 + sum s_j dtau_j
+            np.multiply(self.x[self.qp.nu:], self._dtau, out=self._sig)
+            np.cumsum(self._sig, out=self._sig)
+            self._sig += self.cmd.sigma
+        else:                        # (19): sigma0 + tau_i
+            np.add(self.cmd.sigma, self.horizon.tau, out=self._sig)
         self.trajectory.evaluate(self._sig, self._xdes, self._xd_des)
         self._v[:, :3] = self._xd_des
         self._Jm[:] = kin.J[1:p + 1, :m, :]

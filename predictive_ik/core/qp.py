@@ -155,8 +155,9 @@ class DaqpBackend:
         self._Ag = np.ascontiguousarray(data.A[nb:])
         self._iu = np.triu_indices(data.nv, 1)
         self._eq = np.zeros(data.nc, dtype=bool)
-        #: proximal weight: 0 for a positive-definite P, > 0 lets DAQP solve a singular one
-        self.eps_prox = 0.0
+        #: added to P's diagonal: 0 for a definite P, > 0 for the singular levels of (20)
+        self.regularisation = 0.0
+        self._lam_prev = None
 
     def _fill(self) -> None:
         d = self.data
@@ -177,12 +178,16 @@ class DaqpBackend:
         t0 = time.perf_counter()
         self._fill()
         self._Ag[:] = self.data.A[self._nb:]
+        if self.regularisation > 0.0:
+            self._H.flat[::self.data.nv + 1] += self.regularisation
+        warm = {} if self._lam_prev is None else {'dual_start': self._lam_prev}
         x, _, flag, info = self._daqp.solve(self._H, self.data.q, self._Ag, self._bu, self._bl,
-                                            self._sense, eps_prox=self.eps_prox,
-                                            iter_limit=2000, primal_tol=1e-9)
+                                            self._sense, iter_limit=2000, primal_tol=1e-9,
+                                            **warm)
         ok = flag in self._OK and np.all(np.isfinite(x))
         if ok:
             x_out[:] = x
+            self._lam_prev = info['lam'] if isinstance(info, dict) and 'lam' in info else None
         iters = int(info.get('iterations', 0)) if isinstance(info, dict) else 0
         return QPResult(bool(ok), f'daqp:{flag}', iters, time.perf_counter() - t0)
 
