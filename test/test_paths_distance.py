@@ -3,6 +3,7 @@ import math
 
 import numpy as np
 import pytest
+from scipy.spatial import cKDTree
 
 from predictive_ik.errors import InputError
 from predictive_ik.paths import (CirclePath, closest_points, distance_to_path, paper_path,
@@ -90,7 +91,6 @@ def test_generic_never_worse_than_dense_sampling():
                          rng.uniform(0.9, 1.5, 3000)))
     d = distance_to_path(path, X)
     P = path.points(np.linspace(0, path.length, 200001))
-    from scipy.spatial import cKDTree
     dense, _ = cKDTree(P).query(X)
     assert np.all(d <= dense + 1e-12)
     np.testing.assert_allclose(d, dense, atol=1e-6)

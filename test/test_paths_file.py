@@ -6,7 +6,7 @@ import pytest
 import yaml
 
 from predictive_ik.errors import ConfigError
-from predictive_ik.paths import (CirclePath, load_path_file, PAPER_T_TOT, paper_paths_file,
+from predictive_ik.paths import (CirclePath, load_path_file, paper_paths_file, PAPER_T_TOT,
                                  parse_path_file, path_x1, path_x2, SinePath, SplinePath)
 
 GOOD = {'paths': [

@@ -6,8 +6,8 @@ from predictive_ik.paths.arclength import ArcLengthPath
 from predictive_ik.paths.circle import CirclePath
 from predictive_ik.paths.distance import closest_points, ClosestPoints, distance_to_path
 from predictive_ik.paths.geometric import GeometricPath, PERTURBATION_AMPLITUDE
-from predictive_ik.paths.paper import (PAPER_PERTURBATIONS, PAPER_T_TOT, paper_path,
-                                       paper_paths_file, path_x1, path_x2)
+from predictive_ik.paths.paper import (paper_path, paper_paths_file, PAPER_PERTURBATIONS,
+                                       PAPER_T_TOT, path_x1, path_x2)
 from predictive_ik.paths.path_file import (load_path_file, parse_path_entry, parse_path_file,
                                            PathSpec)
 from predictive_ik.paths.sine import SinePath

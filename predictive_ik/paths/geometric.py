@@ -20,6 +20,8 @@ from typing import Dict, Optional, Tuple
 
 import numpy as np
 
+# Largest query size whose work views are memoised (the hot path evaluates p <= 8 instants).
+MEMO_MAX_K = 16
 # Paper, Section IV: "each path parameter perturbed by a uniform random number in
 # [-0.05, 0.05] m".
 PERTURBATION_AMPLITUDE = 0.05  # [m]
@@ -41,7 +43,8 @@ class Scratch:
         key = (name, width)
         buf = self._buffers.get(key)
         if buf is None or buf.shape[0] < k:
-            self._capacity = max(self._capacity, k)
+            self._capacity = max(self._capacity, k) if buf is None else max(
+                2 * self._capacity, k)
             shape = (self._capacity,) if width == 0 else (self._capacity, width)
             buf = np.zeros(shape, dtype=dtype)
             self._buffers[key] = buf
@@ -51,8 +54,11 @@ class Scratch:
         """The tuple ``build(k)`` of work views, built once per (tag, k) and then reused.
 
         Saves the per-view look-ups on the hot path; views stay valid when buffers grow
-        (they keep the old buffers alive), so each tuple is consistent in itself.
+        (they keep the old buffers alive), so each tuple is consistent in itself. Only small
+        k (the hot path's few instants) are memoised, so memory stays bounded.
         """
+        if k > MEMO_MAX_K:
+            return build(k)
         key = (tag, k)
         views = self._memo.get(key)
         if views is None:
@@ -69,7 +75,8 @@ class Scratch:
         key = ('tile:' + name, row.shape[0])
         buf = self._buffers.get(key)
         if buf is None or buf.shape[0] < k:
-            self._capacity = max(self._capacity, k)
+            self._capacity = max(self._capacity, k) if buf is None else max(
+                2 * self._capacity, k)
             buf = np.tile(row, (self._capacity, 1))
             self._buffers[key] = buf
         return buf[:k]

@@ -26,8 +26,8 @@ class SplinePath(ArcLengthPath):
 
     def __init__(self, points):
         self._P = check_points(points, 'points', min_distance=MIN_POINT_DISTANCE)
-        knots = np.concatenate(([0.0], np.cumsum(np.linalg.norm(np.diff(self._P, axis=0),
-                                                                  axis=1))))
+        chords = np.linalg.norm(np.diff(self._P, axis=0), axis=1)
+        knots = np.concatenate(([0.0], np.cumsum(chords)))
         self._knots = knots
         self._cs = CubicSpline(knots, self._P, axis=0)
         self._cs1 = self._cs.derivative(1)
