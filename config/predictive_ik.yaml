@@ -11,7 +11,8 @@ predictive_ik:
       q_max: [3.00, 3.00, 2.96, 2.09, 2.96, 2.09, 2.96, 2.09, 3.05]          # [rad]
       qd_max: [1.48, 1.48, 1.48, 1.48, 1.74, 1.30, 2.26, 2.35, 2.35]         # [rad/s]
       qdd_max: [12.0, 12.0, 12.0, 12.0, 12.0, 12.0, 12.0, 12.0, 12.0]        # [rad/s^2]
-      qddd_max: [500.0, 500.0, 500.0, 500.0, 500.0, 500.0, 500.0, 500.0, 500.0]  # [rad/s^3], r = 3
+      # r = 3: the paper bounds no jerk (it is minimised in the cost); a loose bound keeps the QP finite
+      qddd_max: [1.0e4, 1.0e4, 1.0e4, 1.0e4, 1.0e4, 1.0e4, 1.0e4, 1.0e4, 1.0e4]  # [rad/s^3]
       # Home: elbow-up configuration used by the sim and as the static-IK seed.
       q_home: [0.0, 0.0, 0.0, -0.85, 0.0, 0.3, 0.0, -0.1, 0.0]                 # [rad]
     ik:
@@ -27,7 +28,7 @@ predictive_ik:
       secondary_task: elbow_height  # elbow_height | joint_range | minimum_norm | none
       viability_rho: 1.0          # |rho| = viability_rho * |Qdd| in (23)-(24)
       hierarchy_tolerance: 0.0    # how far a later level may move an earlier level's residual
-      smoothing: 1.0e-4           # weight of the move-determining level w4 (core/formulation.py)
+      smoothing: 1.0              # weight of the move-determining level w4 in (21) (core/formulation.py)
       preview: nominal            # x'(sigma0 + tau_i) as (19) (nominal) | sigma0 + cumsum(s dtau) (scaled)
       stop_time: 0.3              # s ramps from its value to 0 in this time on a stop request [s]
     solver:

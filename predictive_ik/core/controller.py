@@ -93,8 +93,8 @@ class PredictiveIK:
                     self.backends[lv].regularisation = LEVEL_REGULARISATION
         else:
             lam1, lam2, lam3 = ik.weights
-            self.weighted_terms = [(lam1, 'task'), (lam2, 'scaling'), (lam3, 'secondary'),
-                                   (ik.smoothing, 'smoothing')]
+            self.weights = {'task': lam1, 'scaling': lam2, 'secondary': lam3,
+                            'smoothing': ik.smoothing}
             self.backend = make_backend(self.qp.data, solver)
         self.integrator = Integrator(r, self.T)
         self.z = np.zeros((n, r))
@@ -103,19 +103,21 @@ class PredictiveIK:
         self._x_level = np.zeros(self.qp.nv)
         self._Q = np.zeros((p + 1, n))
         self._v = np.zeros((p, self.m))
-        self._xdes = np.zeros((p, 3))
-        self._xd_des = np.zeros((p, 3))
-        self._sig = np.zeros(p)
+        self._xdes = np.zeros((p + 1, 3))
+        self._xd_des = np.zeros((p + 1, 3))
+        self._sig_all = np.zeros(p + 1)
+        self._inv_length = 1.0
         self._dtau = np.diff(np.concatenate(([0.0], self.horizon.tau)))
         self._scaled_preview = ik.preview == 'scaled'
         self._ec = np.zeros(self.m)
-        self._Jm = np.zeros((p, self.m, n))
-        self._Jez = np.zeros((p, n))
+        self._Jm = kin.J[1:p + 1, :self.m, :]      # views: the kinematics writes them in place
+        self._Jez = kin.Je[1:p + 1, 2, :]
         self._elbow_rate = np.zeros(p)
-        self._x0 = np.zeros((1, 3))
-        self._xd0 = np.zeros((1, 3))
         self._u = np.zeros(n)
         self._z_next = np.zeros((n, r))
+        self._cq, self._cqd, self._h = self._safety_rows()
+        self._gap = np.zeros_like(self._h)
+        self._gap2 = np.zeros_like(self._h)
         self.trajectory = None
         self.R_des = np.eye(3)
         self.stop_requested = False
@@ -148,7 +150,7 @@ class PredictiveIK:
     def start(self, trajectory, q, qd=None, qdd=None) -> None:
         """Begin a trajectory (x(sigma), x'(sigma)) from the joint state (z0 = measured state)."""
         self.reset(q, qd, qdd)
-        self.trajectory = trajectory
+        self._set_trajectory(trajectory)
         self.cmd.sigma = 0.0
         self.cmd.s = 1.0
         self.s_cap = 1.0
@@ -158,10 +160,15 @@ class PredictiveIK:
 
     def follow(self, trajectory) -> None:
         """Switch to a new trajectory from the current reference state (preemption)."""
-        self.trajectory = trajectory
+        self._set_trajectory(trajectory)
         self.cmd.sigma = 0.0
         self.s_cap = 1.0
         self.stop_requested = False
+
+    def _set_trajectory(self, trajectory) -> None:
+        length = float(getattr(trajectory, 'length', 1.0))
+        self._inv_length = 1.0 / length if length > 0.0 else 0.0
+        self.trajectory = trajectory
 
     def hold(self) -> None:
         """Drop the trajectory: brake to rest within the limits, then hold position."""
@@ -224,14 +231,28 @@ class PredictiveIK:
             self.stats.brakes += 1
 
     def _unsafe(self, z) -> bool:
-        if self.limits.violation(z) > LIMIT_SLACK:
-            return True
-        if self.order < 2:
-            return False
+        """A state beyond (10)-(11) or the viability lines (23)-(24) by more than LIMIT_SLACK.
+
+        Every test is a row c_q q + c_qd qd <= h per joint (precomputed in _safety_rows).
+        """
+        np.multiply(self._cq, z[:, 0], out=self._gap)
+        if self.order >= 2:
+            np.multiply(self._cqd, z[:, 1], out=self._gap2)
+            self._gap += self._gap2
+        self._gap -= self._h
+        return self._gap.max() > LIMIT_SLACK
+
+    def _safety_rows(self):
+        """(c_q, c_qd, h), each (k, n): q <= Q, -q <= -Q_min, qd <= Qd, -qd <= -Qd_min,
+        qd - alpha q <= beta, gamma q - qd <= -delta."""
+        lo, hi, n = self.limits.lower, self.limits.upper, self.n
+        one, zero = np.ones(n), np.zeros(n)
         alpha, beta, gamma, delta = self.limits.viability()
-        q, qd = z[:, 0], z[:, 1]
-        over = max(float(np.max(qd - alpha * q - beta)), float(np.max(gamma * q + delta - qd)))
-        return over > LIMIT_SLACK
+        rows = [(one, zero, hi[0]), (-one, zero, -lo[0])]
+        if self.order >= 2:
+            rows += [(zero, one, hi[1]), (zero, -one, -lo[1]), (-alpha, one, beta),
+                     (gamma, -one, -delta)]
+        return tuple(np.array(col) for col in zip(*rows))
 
     def _write_command(self) -> None:
         cmd, z = self.cmd, self.z
@@ -254,26 +275,28 @@ class PredictiveIK:
         self.kin.evaluate(Q)
 
     def _task_terms(self, measured_tcp) -> None:
+        """x'(sigma_i) of (19) at the previews, e_c at sigma0, |d eta / d sigma| for the elbow."""
         kin, m, p = self.kin, self.m, self.horizon.p
+        sig = self._sig_all
+        sig[0] = self.cmd.sigma
         if self._scaled_preview:     # where the path will be: sigma0 + sum s_j dtau_j
-            np.multiply(self.x[self.qp.nu:], self._dtau, out=self._sig)
-            np.cumsum(self._sig, out=self._sig)
-            self._sig += self.cmd.sigma
+            np.multiply(self.x[self.qp.nu:], self._dtau, out=sig[1:])
+            np.cumsum(sig[1:], out=sig[1:])
+            sig[1:] += sig[0]
         else:                        # (19): sigma0 + tau_i
-            np.add(self.cmd.sigma, self.horizon.tau, out=self._sig)
-        self.trajectory.evaluate(self._sig, self._xdes, self._xd_des)
-        self._v[:, :3] = self._xd_des
-        self._Jm[:] = kin.J[1:p + 1, :m, :]
-        self._x0[0, 0] = self.cmd.sigma
-        self.trajectory.evaluate(self._x0[0, :1], self._x0, self._xd0)
+            np.add(sig[0], self.horizon.tau, out=sig[1:])
+        self.trajectory.evaluate(sig, self._xdes, self._xd_des)
+        self._v[:, :3] = self._xd_des[1:]
         x_now = kin.x[0] if measured_tcp is None else measured_tcp
-        np.subtract(self._x0[0], x_now, out=self._ec[:3])
+        np.subtract(self._xdes[0], x_now, out=self._ec[:3])
         if m == 6:
             self._ec[3:] = rotation_error(self.R_des, kin.R[0])
         self._ec *= self.cfg.clik_gain
         if self.cfg.secondary_task == 'elbow_height':
-            self._Jez[:] = kin.Je[1:p + 1, 2, :]
-            np.abs(self.trajectory.deta(self._sig), out=self._elbow_rate)
+            # |x'| = L |d eta / d sigma| for an arc-length path: the paper's elbow rate
+            np.einsum('ij,ij->i', self._xd_des[1:], self._xd_des[1:], out=self._elbow_rate)
+            np.sqrt(self._elbow_rate, out=self._elbow_rate)
+            self._elbow_rate *= self._inv_length
 
     def _solve(self, measured_tcp) -> bool:
         self._predict_and_evaluate()
@@ -285,7 +308,7 @@ class PredictiveIK:
             ok = self._solve_hierarchical(s_cap)
         else:
             qp.set_scaling_cap(s_cap)
-            qp.set_cost(self.weighted_terms)
+            qp.set_weighted_cost(self.weights)
             res = self.backend.solve(self.x, update_a=False)
             ok = res.ok
             self.cmd.status = res.status

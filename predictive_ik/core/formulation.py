@@ -96,6 +96,7 @@ class PredictiveQP:
             self.A3 = np.zeros((0, self.nv))
             self.b3 = np.zeros(0)
         self.A4, self.b4 = self.smoothing_rows()
+        self._stack_levels()
 
         # ---- constraints ----
         blocks = [np.eye(self.nv)]                      # u bounds, s in [0, 1]
@@ -138,16 +139,73 @@ class PredictiveQP:
         self.data.u[:self.nu] = np.tile(limits.upper[r], c)
         self.data.l[self.nu:self.nv] = 0.0
         self.data.u[self.nu:self.nv] = 1.0
+        s0 = self._row_d[0]
+        self._l_d = self.data.l[s0:s0 + r * p * n].reshape(r, p, n)
+        self._u_d = self.data.u[s0:s0 + r * p * n].reshape(r, p, n)
+        self._via_views = []
+        self._gamma = None
+        if self._row_via:
+            alpha, beta, gamma, delta = self._via
+            self._alpha, self._beta_m = alpha, beta - BOUND_MARGIN
+            for s0, slope, lower, upper in self._row_via:
+                if upper:
+                    self._via_views.append((self.data.u[s0:s0 + p * n].reshape(p, n), True))
+                if lower:
+                    self._via_views.append((self.data.l[s0:s0 + p * n].reshape(p, n), False))
+            self._gamma, self._delta_m = gamma, delta + BOUND_MARGIN
         # work buffers
         self._free = np.zeros((r + 1, p, n))             # L_d z0 for each d, per instant
         self._tmp_pn = np.zeros((p, n))
         self._vel = np.zeros((p, m))
-        self._lo = limits.lower + BOUND_MARGIN
-        self._hi = limits.upper - BOUND_MARGIN
+        self._lo_d = (limits.lower[:r] + BOUND_MARGIN)[:, None, :]
+        self._hi_d = (limits.upper[:r] - BOUND_MARGIN)[:, None, :]
+        self._cost_cache = {}
+        self._varying_levels = ('task', 'secondary') if secondary == 'elbow_height' else ('task',)
         self._AtA = np.zeros((self.nv, self.nv))
         self._Atb = np.zeros(self.nv)
+        self._negL1s = -self.L1s
+        self._neg_qd_free = np.zeros((p, n))
+        self._affine_bounds()
 
     # ----------------------------------------------------------------- structure helpers
+    def _stack_levels(self) -> None:
+        """Keep the residuals of all levels in one matrix R (rows: w1, w2, w3, w4) and one b.
+
+        A1..A4 and b1..b4 become views of R and b, so a weighted cost is P = R' W R,
+        q = -R' W b with a row-weight vector W: two products a tick instead of one per level.
+        """
+        blocks = [(self.A1, self.b1), (self.A2, self.b2), (self.A3, self.b3),
+                  (self.A4, self.b4)]
+        self.R = np.vstack([a for a, _ in blocks])
+        self.b = np.concatenate([b for _, b in blocks])
+        self.level_rows = {}
+        start = 0
+        views = []
+        for name, (a, _) in zip(LEVELS, blocks):
+            rows = slice(start, start + a.shape[0])
+            self.level_rows[name] = rows
+            views.append((self.R[rows], self.b[rows]))
+            start += a.shape[0]
+        (self.A1, self.b1), (self.A2, self.b2), (self.A3, self.b3), (self.A4, self.b4) = views
+        p, m, c, n = self.p, self.m, self.c, self.n
+        self._A1u = self.A1[:, :self.nu].reshape(p, m, c, n)
+        if self.secondary == 'elbow_height':
+            self._A3u = self.A3[:, :self.nu].reshape(p, c, n)
+        self._b1v = self.b1.reshape(p, m)
+        if self.secondary == 'joint_range':
+            self._b3v = self.b3.reshape(p, n)
+        self._row_w = np.zeros(self.R.shape[0])
+        self._RW = np.zeros_like(self.R)
+
+    def set_weighted_cost(self, weights) -> None:
+        """(21): P = sum_k w_k A_k' A_k, q = -sum_k w_k A_k' b_k for {level: w_k}."""
+        for name, rows in self.level_rows.items():
+            self._row_w[rows] = weights.get(name, 0.0)
+        np.multiply(self.R, self._row_w[:, None], out=self._RW)
+        np.matmul(self._RW.T, self.R, out=self.data.P)
+        np.matmul(self._RW.T, self.b, out=self.data.q)
+        np.negative(self.data.q, out=self.data.q)
+
     def _task_mask(self) -> np.ndarray:
         mask = np.zeros((self.p * self.m, self.nv), dtype=bool)
         u = (self.F1s != 0.0)[:, None, :, None] & np.ones((1, self.m, 1, self.n), dtype=bool)
@@ -196,46 +254,74 @@ class PredictiveQP:
             elbow_rate: (p,) desired elbow z velocity |d eta / d sigma| (elbow_height only).
             u_prev: (n,) the move applied at the previous tick.
         """
-        p, r, n = self.p, self.r, self.n
-        for d in range(r):
-            np.matmul(self.Ls[d], z0.T, out=self._free[d])
-        qd_free = self._free[1] if r >= 2 else self._free[r]
-        # w1 (18)-(19)
+        # -L1 z0: minus the free response of the velocity at the instants (0 for r = 1)
+        if self.r >= 2:
+            np.matmul(self._negL1s, z0.T, out=self._neg_qd_free)
+        # w1 (18)-(19): rows J_i F1 u - (x'_i + K e_c) s_i, target -J_i L1 z0
         np.multiply(self.F1s[:, None, :, None], J[:, :, None, :], out=self._A1u)
         np.add(v, e_c_gain, out=self._vel)
         np.negative(self._vel.reshape(-1), out=self._neg_vel)
         np.put(self.A1, self._A1s_flat, self._neg_vel)
-        np.einsum('iab,ib->ia', J, qd_free, out=self._vel)
-        np.negative(self._vel.reshape(-1), out=self.b1)
+        np.einsum('iab,ib->ia', J, self._neg_qd_free, out=self._b1v)
         # w3
         if self.secondary == 'elbow_height':
             np.multiply(self.F1s[:, :, None], Je_z[:, None, :], out=self._A3u)
-            np.einsum('ib,ib->i', Je_z, qd_free, out=self.b3)
-            np.subtract(elbow_rate, self.b3, out=self.b3)
+            np.einsum('ib,ib->i', Je_z, self._neg_qd_free, out=self.b3)
+            self.b3 += elbow_rate
         elif self.secondary == 'joint_range':
-            np.subtract(self._mid, self._free[0], out=self._tmp_pn)
-            self.b3[:] = self._tmp_pn.reshape(-1)
-        # bounds of (22) and (26)
-        lo, hi = self._lo, self._hi
-        dl, du = self.data.l, self.data.u
+            np.matmul(self.Ls[0], z0.T, out=self._free[0])
+            np.subtract(self._mid, self._free[0], out=self._b3v)
+        # bounds of (22) and (26): affine in z0, one product each for l and u
+        np.einsum('kidj,jd->kij', self._Gl, z0, out=self._l_aff)
+        self._l_aff += self._cl
+        np.einsum('kidj,jd->kij', self._Gu, z0, out=self._u_aff)
+        self._u_aff += self._cu
+
+    def _bounds_direct(self, z0) -> None:
+        """Bounds of (22) and (26) term by term (reference for the affine map)."""
+        p, r, n = self.p, self.r, self.n
         for d in range(r):
-            s0 = self._row_d[d]
-            np.subtract(lo[d], self._free[d], out=self._tmp_pn)
-            dl[s0:s0 + p * n] = self._tmp_pn.reshape(-1)
-            np.subtract(hi[d], self._free[d], out=self._tmp_pn)
-            du[s0:s0 + p * n] = self._tmp_pn.reshape(-1)
-        for s0, slope, lower, upper in self._row_via:
-            alpha, beta, gamma, delta = self._via
-            if upper:   # qd <= alpha q + beta  ->  (F1 - a F0) u <= a L0 z0 + beta - L1 z0
-                np.multiply(alpha, self._free[0], out=self._tmp_pn)
-                self._tmp_pn += beta - BOUND_MARGIN
+            np.matmul(self.Ls[d], z0.T, out=self._free[d])
+        np.subtract(self._lo_d, self._free[:r], out=self._l_d)
+        np.subtract(self._hi_d, self._free[:r], out=self._u_d)
+        if self._via_views:
+            np.multiply(self._alpha, self._free[0], out=self._tmp_pn)
+            self._tmp_pn += self._beta_m
+            self._tmp_pn -= self._free[1]
+            for view, is_upper in self._via_views:
+                if is_upper:    # qd <= alpha q + beta -> (F1 - alpha F0) u <= ... (26)
+                    view[:] = self._tmp_pn
+            if self._gamma is not None:
+                np.multiply(self._gamma, self._free[0], out=self._tmp_pn)
+                self._tmp_pn += self._delta_m
                 self._tmp_pn -= self._free[1]
-                du[s0:s0 + p * n] = self._tmp_pn.reshape(-1)
-            if lower:   # qd >= gamma q + delta
-                np.multiply(gamma, self._free[0], out=self._tmp_pn)
-                self._tmp_pn += delta + BOUND_MARGIN
-                self._tmp_pn -= self._free[1]
-                dl[s0:s0 + p * n] = self._tmp_pn.reshape(-1)
+            for view, is_upper in self._via_views:
+                if not is_upper:  # qd >= gamma q + delta
+                    view[:] = self._tmp_pn
+
+    def _affine_bounds(self) -> None:
+        """Probe _bounds_direct: l, u rows of (22)/(26) = G z0 + c, joint by joint."""
+        p, r, n = self.p, self.r, self.n
+        s0, s1 = self._row_d[0], self.n_fixed
+        k = (s1 - s0) // (p * n)
+        self._l_aff = self.data.l[s0:s1].reshape(k, p, n)
+        self._u_aff = self.data.u[s0:s1].reshape(k, p, n)
+        z = np.zeros((n, r))
+        self._bounds_direct(z)
+        self._cl, self._cu = self._l_aff.copy(), self._u_aff.copy()
+        self._Gl = np.zeros((k, p, r, n))
+        self._Gu = np.zeros((k, p, r, n))
+        for d in range(r):
+            z[:] = 0.0
+            z[:, d] = 1.0
+            self._bounds_direct(z)
+            with np.errstate(invalid='ignore'):
+                self._Gl[:, :, d, :] = np.nan_to_num(self._l_aff - self._cl, posinf=0.0,
+                                                     neginf=0.0)
+                self._Gu[:, :, d, :] = np.nan_to_num(self._u_aff - self._cu, posinf=0.0,
+                                                     neginf=0.0)
+        self._l_aff[:] = self._cl
+        self._u_aff[:] = self._cu
 
     def set_scaling_cap(self, s_max: float) -> None:
         """Upper bound of every s_i (1 normally; ramps to 0 for a stop along the path)."""
@@ -248,17 +334,34 @@ class PredictiveQP:
                 'secondary': (self.A3, self.b3), 'smoothing': (self.A4, self.b4)}[level]
 
     def set_cost(self, terms) -> None:
-        """P = sum w A'A, q = -sum w A'b over (weight, level) pairs."""
+        """P = sum w A'A, q = -sum w A'b over (weight, level) pairs.
+
+        The A'A of levels whose A is constant (scaling, smoothing, joint range, minimum norm)
+        is summed once per distinct ``terms`` and cached; only the others are formed per tick.
+        """
+        key = tuple(terms)
+        cached = self._cost_cache.get(key)
+        if cached is None:
+            const = np.zeros((self.nv, self.nv))
+            varying = []
+            for w, level in terms:
+                A, b = self.level_terms(level)
+                if A.shape[0] == 0:
+                    continue
+                varies = level in self._varying_levels
+                if not varies:
+                    const += w * (A.T @ A)
+                varying.append((w, A, b, varies))
+            cached = self._cost_cache[key] = (const, varying)
+        const, varying = cached
         P, q = self.data.P, self.data.q
-        P[:] = 0.0
+        P[:] = const
         q[:] = 0.0
-        for w, level in terms:
-            A, b = self.level_terms(level)
-            if A.shape[0] == 0:
-                continue
-            np.matmul(A.T, A, out=self._AtA)
-            self._AtA *= w
-            P += self._AtA
+        for w, A, b, varies in varying:
+            if varies:
+                np.matmul(A.T, A, out=self._AtA)
+                self._AtA *= w
+                P += self._AtA
             np.matmul(A.T, b, out=self._Atb)
             self._Atb *= w
             q -= self._Atb

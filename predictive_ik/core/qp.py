@@ -161,8 +161,7 @@ class DaqpBackend:
 
     def _fill(self) -> None:
         d = self.data
-        self._H[:] = d.P
-        self._H.T[self._iu] = d.P[self._iu]          # symmetrise from the upper triangle
+        self._H[:] = d.P                              # P is kept symmetric by its owner
         np.clip(d.u, -self._INF, self._INF, out=self._bu)
         np.clip(d.l, -self._INF, self._INF, out=self._bl)
         np.less(self._bu - self._bl, 1e-12, out=self._eq)

@@ -1,0 +1,155 @@
+"""The condensed QP (18)-(26): rows against brute-force prediction, update path = fresh build."""
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from predictive_ik import load_config
+from predictive_ik.core.certificate import kkt_certificate
+from predictive_ik.core.formulation import BOUND_MARGIN, PredictiveQP
+from predictive_ik.core.horizon import make_horizon, parabolic_instants, transition
+from predictive_ik.core.limits import JointLimits
+from predictive_ik.core.qp import DaqpBackend, OsqpBackend
+
+T = 1e-3
+CFG = load_config()
+LIMITS = JointLimits.from_config(CFG.robot)
+N = CFG.robot.n
+WEIGHTS = {'task': 1e6, 'scaling': 1e3, 'secondary': 10.0, 'smoothing': 1.0}
+
+
+def make_qp(order=2, p=3, secondary='elbow_height', hierarchical=False):
+    h = make_horizon(order, parabolic_instants(p, 0.1, T))
+    return PredictiveQP(h, LIMITS, 3, secondary, hierarchical)
+
+
+def tick_data(rng, qp, scale=1.0):
+    """A random but plausible tick: state inside the limits, Jacobians, velocities."""
+    z = np.zeros((N, qp.r))
+    z[:, 0] = rng.uniform(-0.5, 0.5, N) * LIMITS.upper[0]
+    if qp.r >= 2:
+        z[:, 1] = rng.uniform(-0.3, 0.3, N) * LIMITS.upper[1]
+    if qp.r >= 3:
+        z[:, 2] = rng.uniform(-0.3, 0.3, N) * LIMITS.upper[2]
+    J = rng.normal(size=(qp.p, 3, N)) * 0.5
+    v = rng.normal(size=(qp.p, 3)) * scale
+    ec = rng.normal(size=3) * 0.01
+    Je = rng.normal(size=(qp.p, N)) * 0.3
+    rate = np.abs(rng.normal(size=qp.p))
+    return z, J, v, ec, Je, rate, np.zeros(N)
+
+
+def brute_force_states(order, z, u, tau):
+    """States (p, n, r) at tau by stepping 1/16 ms with the exact per-step transition."""
+    dt = T / 16.0
+    phi, gamma = transition(dt, order)
+    starts = np.concatenate(([0.0], tau[:-1]))
+    w = z.copy()
+    out, t, k = [], 0.0, 0
+    for target in tau:
+        while t < target - 1e-15:
+            j = np.searchsorted(starts, t + 1e-15, side='right') - 1
+            w = w @ phi.T + np.outer(u[j], gamma)
+            k += 1
+            t = k * dt
+        out.append(w.copy())
+    return np.array(out)
+
+
+@pytest.mark.parametrize('order', [1, 2, 3])
+def test_rows_match_brute_force_prediction(order):
+    rng = np.random.default_rng(order)
+    qp = make_qp(order=order)
+    z, J, v, ec, Je, rate, u_prev = tick_data(rng, qp)
+    qp.update(z, J, v, ec, Je, rate, u_prev)
+    x = rng.normal(size=qp.nv)
+    u = x[:qp.nu].reshape(qp.c, N)
+    s = x[qp.nu:]
+    states = brute_force_states(order, z, u, qp.h.tau)       # (p, n, r)
+    ax = qp.data.A @ x
+    for d in range(order):                                   # (22): F_d u vs q^(d) - L_d z0
+        rows = slice(qp._row_d[d], qp._row_d[d] + qp.p * N)
+        free = qp.h.Ls[d] @ z.T
+        np.testing.assert_allclose(ax[rows].reshape(qp.p, N), states[:, :, d] - free,
+                                   atol=1e-10)
+        np.testing.assert_allclose(qp.data.u[rows].reshape(qp.p, N),
+                                   LIMITS.upper[d] - BOUND_MARGIN - free, atol=1e-12)
+    qd = states[:, :, 1] if order >= 2 else u                # velocity at tau_i^-
+    resid = np.einsum('iab,ib->ia', J, qd) - s[:, None] * (v + ec)
+    np.testing.assert_allclose((qp.A1 @ x - qp.b1).reshape(qp.p, 3), resid, atol=1e-10)
+    np.testing.assert_allclose(qp.A3 @ x - qp.b3, np.einsum('ib,ib->i', Je, qd) - rate,
+                               atol=1e-10)
+    if order >= 2:                                           # (26): qd <= alpha q + beta
+        alpha, beta, gamma, delta = LIMITS.viability()
+        rows = slice(qp._row_via[0][0], qp._row_via[0][0] + qp.p * N)
+        lhs_minus_rhs = ax[rows] - qp.data.u[rows]
+        direct = (states[:, :, 1] - alpha * states[:, :, 0] - beta + BOUND_MARGIN).reshape(-1)
+        np.testing.assert_allclose(lhs_minus_rhs, direct, atol=1e-10)
+
+
+def test_affine_bounds_equal_direct_evaluation():
+    rng = np.random.default_rng(3)
+    for order in (1, 2, 3):
+        qp = make_qp(order=order)
+        z = tick_data(rng, qp)[0]
+        qp.update(*tick_data(rng, qp)[:1], *tick_data(rng, qp)[1:])
+        qp.update(z, *tick_data(rng, qp)[1:])
+        l_aff, u_aff = qp.data.l.copy(), qp.data.u.copy()
+        qp._bounds_direct(z)
+        np.testing.assert_allclose(qp.data.l, l_aff, atol=1e-12)
+        np.testing.assert_allclose(qp.data.u, u_aff, atol=1e-12)
+
+
+@pytest.mark.parametrize('hierarchical', [False, True])
+def test_update_path_equals_fresh_build(hierarchical):
+    rng = np.random.default_rng(7)
+    warm = make_qp(hierarchical=hierarchical)
+    data = [tick_data(rng, warm) for _ in range(3)]
+    for d in data:
+        warm.update(*d)
+        warm.set_weighted_cost(WEIGHTS)
+    fresh = make_qp(hierarchical=hierarchical)
+    fresh.update(*data[-1])
+    fresh.set_weighted_cost(WEIGHTS)
+    for name in ('P', 'q', 'A', 'l', 'u'):
+        np.testing.assert_array_equal(getattr(warm.data, name), getattr(fresh.data, name))
+    np.testing.assert_array_equal(warm.R, fresh.R)
+
+
+@pytest.mark.parametrize('backend', [OsqpBackend, DaqpBackend])
+def test_warm_solver_equals_fresh_set_up(backend):
+    rng = np.random.default_rng(11)
+    qp = make_qp()
+    settings = replace(CFG.solver, time_limit=0.0, max_iter=100000, eps_abs=1e-8, eps_rel=1e-8)
+    solver = backend(qp.data, settings)
+    x = np.zeros(qp.nv)
+    for _ in range(4):                                       # values change, pattern fixed
+        qp.update(*tick_data(rng, qp, scale=0.3))
+        qp.set_weighted_cost(WEIGHTS)
+        assert solver.solve(x, update_a=False).ok
+    x_fresh = np.zeros(qp.nv)
+    assert backend(qp.data, settings).solve(x_fresh).ok
+    if backend is DaqpBackend:
+        np.testing.assert_allclose(x, x_fresh, atol=1e-9)
+    else:   # OSQP: the weighted QP is ill-conditioned in u (see README), compare the optimum
+        d = qp.data
+
+        def cost(y):
+            return 0.5 * y @ d.P @ y + d.q @ y
+        assert abs(cost(x) - cost(x_fresh)) <= 1e-6 * abs(cost(x_fresh))
+
+
+def test_kkt_certificate_confirms_daqp_and_rejects_a_perturbed_point():
+    rng = np.random.default_rng(5)
+    qp = make_qp()
+    qp.update(*tick_data(rng, qp, scale=0.3))
+    qp.set_weighted_cost(WEIGHTS)
+    x = np.zeros(qp.nv)
+    assert DaqpBackend(qp.data, CFG.solver).solve(x).ok
+    d = qp.data
+    cert = kkt_certificate(d.P, d.q, d.A, d.l, d.u, x)
+    assert cert.ok and cert.max_step < 1e-6
+    x_bad = x.copy()
+    x_bad[0] += 0.5
+    bad = kkt_certificate(d.P, d.q, d.A, d.l, d.u, x_bad)
+    assert not (bad.ok and bad.max_step < 1e-3)
