@@ -31,6 +31,7 @@ setup(
             'record = predictive_ik.ros.record_node:main',
             'replay = predictive_ik.ros.replay_node:main',
             'send_path = predictive_ik.ros.send_path:main',
+            'predictive-ik-eval = predictive_ik.evaluation.cli:main',
         ],
     },
 )

@@ -1,0 +1,240 @@
+"""Tables I-III in the paper's layout; every cell reads "ours (paper)".
+
+Ours are means over the seeds of the same (path, T_tot, method, plant). Table I and III use the
+ideal-plant runs, Table II the MuJoCo runs of the nominal paths (seed 0) of Fig. 2a-d. The
+ratio columns give e_max(local) / e_max(predictive), computed from the means.
+"""
+import math
+from typing import Dict, Iterable, List, Optional, Sequence, Tuple
+
+import numpy as np
+
+from predictive_ik.evaluation.paper import (paper_table1, paper_table2, paper_table3,
+                                            TABLE2_CASES, TABLE2_METHODS)
+
+NA = 'n/a'
+TABLE1_METHODS = ('local', 'predictive-p3', 'predictive-p5')
+_SHORT = {'local': 'Local', 'predictive-p3': 'p = 3', 'predictive-p5': 'p = 5',
+          'predictive-p3-r3': 'p = 3, r = 3'}
+_METRICS1 = (('e_max', 'e_max [m]'), ('e_mean', 'e_mean [m]'), ('s_mean', 's_mean'),
+             ('z_elb_mean', 'z_elb,mean [m]'))
+_METRICS2 = (('e_max', 'e_max [m]'), ('e_mean', 'e_mean [m]'), ('s_mean', 's_mean'))
+_AVERAGED = ('e_max', 'e_mean', 's_mean', 'z_elb_mean', 't_solve_mean', 't_solve_p99',
+             't_solve_max', 'duration')
+_SUMMED = ('deadline_misses', 'limit_violations', 'solver_failures', 'ticks')
+
+Key = Tuple[str, float, str, str]
+
+
+def aggregate(records: Iterable[dict]) -> Dict[Key, dict]:
+    """(path, t_tot, method, plant) -> means (and sums of the counters) over seeds.
+
+    Each aggregate also has ``n`` (runs), ``seeds`` and ``t_solve_max_all`` (max of maxima);
+    records with an ``error`` are skipped but counted in ``errors``.
+    """
+    groups: Dict[Key, List[dict]] = {}
+    errors: Dict[Key, int] = {}
+    for r in records:
+        key = (str(r['path']), float(r['t_tot']), str(r['method']), str(r['plant']))
+        if r.get('error'):
+            errors[key] = errors.get(key, 0) + 1
+            continue
+        groups.setdefault(key, []).append(r)
+    out = {}
+    for key in set(groups) | set(errors):
+        rs = groups.get(key, [])
+        agg = {'n': len(rs), 'errors': errors.get(key, 0),
+               'seeds': sorted(int(r['seed']) for r in rs)}
+        if rs:
+            for m in _AVERAGED:
+                agg[m] = float(np.mean([r[m] for r in rs]))
+            for m in _SUMMED:
+                agg[m] = int(sum(int(r[m]) for r in rs))
+            agg['t_solve_max_all'] = float(max(r['t_solve_max'] for r in rs))
+            agg['completed'] = int(sum(bool(r.get('completed', True)) for r in rs))
+        out[key] = agg
+    return out
+
+
+def fmt(value: Optional[float], kind: str = 'e') -> str:
+    """A number as in the paper: 'e' -> 1.23e-02, 's' -> 0.964, 'z' -> 1.59, 't' -> 1.2e-04."""
+    if value is None or (isinstance(value, float) and not math.isfinite(value)):
+        return NA
+    if kind == 'e':
+        return f'{value:.2e}'
+    if kind == 's':
+        return f'{value:.3f}'
+    if kind == 'z':
+        return f'{value:.2f}'
+    if kind == 'r':
+        return f'{value:.3g}'
+    return f'{value:.2e}'
+
+
+def cell(ours: Optional[float], paper: Optional[float], kind: str = 'e') -> str:
+    """'ours (paper)'."""
+    return f'{fmt(ours, kind)} ({fmt(paper, kind)})'
+
+
+def _kind(metric: str) -> str:
+    return {'s_mean': 's', 'z_elb_mean': 'z'}.get(metric, 'e')
+
+
+def _ratio(a: Optional[float], b: Optional[float]) -> Optional[float]:
+    if a is None or b is None or not b > 0.0:
+        return None
+    return a / b
+
+
+def _get(agg: Dict[Key, dict], key: Key, metric: str) -> Optional[float]:
+    a = agg.get(key)
+    if a is None or a.get('n', 0) == 0:
+        return None
+    return a.get(metric)
+
+
+def _row(cells: Sequence[str]) -> str:
+    return '| ' + ' | '.join(cells) + ' |'
+
+
+def table1(agg: Dict[Key, dict], paths: Sequence[str], t_tots: Dict[str, Sequence[float]],
+           methods: Sequence[str] = TABLE1_METHODS, plant: str = 'ideal') -> str:
+    """Table I (means over seeds) with e_max ratios local / predictive."""
+    preds = [m for m in methods if m != 'local']
+    head = ['T_tot [s]']
+    for _, label in _METRICS1:
+        head += [f'{label} {_SHORT.get(m, m)}' for m in methods]
+    if 'local' in methods:
+        head += [f'e_max ratio Local / {_SHORT.get(m, m)}' for m in preds]
+    head.append('runs')
+    lines = [_row(head), _row(['---'] * len(head))]
+    for path in paths:
+        lines.append(_row([f'**Path {path}**'] + [''] * (len(head) - 1)))
+        for t in t_tots[path]:
+            cells = [f'{t:g}']
+            for metric, _ in _METRICS1:
+                for m in methods:
+                    ours = _get(agg, (path, t, m, plant), metric)
+                    pap = paper_table1(path, t, m)
+                    cells.append(cell(ours, None if pap is None else pap[metric], _kind(metric)))
+            if 'local' in methods:
+                for m in preds:
+                    ours = _ratio(_get(agg, (path, t, 'local', plant), 'e_max'),
+                                  _get(agg, (path, t, m, plant), 'e_max'))
+                    pl, pm = paper_table1(path, t, 'local'), paper_table1(path, t, m)
+                    pap = None if pl is None or pm is None else _ratio(pl['e_max'], pm['e_max'])
+                    cells.append(cell(ours, pap, 'r'))
+            cells.append('/'.join(str(agg.get((path, t, m, plant), {}).get('n', 0))
+                                  for m in methods))
+            lines.append(_row(cells))
+    return '\n'.join(lines)
+
+
+def table2(agg: Dict[Key, dict], plant: str = 'mujoco', methods=TABLE2_METHODS) -> str:
+    """Table II: the Fig. 2a-d cases on the simulated plant, nominal paths."""
+    head = ['Figure', 'path', 'T_tot [s]']
+    for _, label in _METRICS2:
+        head += [f'{label} {_SHORT.get(m, m)}' for m in methods]
+    head += ['e_max ratio Local / p = 3', 'limit violations', 'runs']
+    lines = [_row(head), _row(['---'] * len(head))]
+    for label, (path, t) in TABLE2_CASES.items():
+        cells = [label, path, f'{t:g}']
+        for metric, _ in _METRICS2:
+            for m in methods:
+                pap = paper_table2(label, m)
+                cells.append(cell(_get(agg, (path, t, m, plant), metric),
+                                  None if pap is None else pap[metric], _kind(metric)))
+        pl, pp = paper_table2(label, 'local'), paper_table2(label, 'predictive-p3')
+        cells.append(cell(_ratio(_get(agg, (path, t, 'local', plant), 'e_max'),
+                                 _get(agg, (path, t, 'predictive-p3', plant), 'e_max')),
+                          None if pl is None or pp is None else _ratio(pl['e_max'], pp['e_max']),
+                          'r'))
+        cells.append('/'.join(str(agg.get((path, t, m, plant), {}).get('limit_violations', NA))
+                              for m in methods))
+        cells.append('/'.join(str(agg.get((path, t, m, plant), {}).get('n', 0))
+                              for m in methods))
+        lines.append(_row(cells))
+    return '\n'.join(lines)
+
+
+def table3(records: Iterable[dict], methods: Sequence[str] = TABLE1_METHODS,
+           path: str = 'X1', plant: str = 'ideal') -> str:
+    """Table III: step time over all ticks of all runs of ``path`` [s], with p99 and misses."""
+    rs = [r for r in records if not r.get('error') and r['path'] == path and r['plant'] == plant]
+    head = ['Method', 't_max [s]', 't_mean [s]', 't_p99 (ours, mean over runs) [s]',
+            'deadline misses (> 1 ms) / ticks', 'runs']
+    lines = [_row(head), _row(['---'] * len(head))]
+    for m in methods:
+        mine = [r for r in rs if r['method'] == m]
+        pap = paper_table3(m)
+        if mine:
+            ticks = sum(int(r['ticks']) for r in mine)
+            t_mean = float(np.sum([r['t_solve_mean'] * r['ticks'] for r in mine]) / ticks)
+            t_max = float(max(r['t_solve_max'] for r in mine))
+            p99 = float(np.mean([r['t_solve_p99'] for r in mine]))
+            misses = f"{sum(int(r['deadline_misses']) for r in mine)} / {ticks}"
+        else:
+            t_mean = t_max = p99 = None
+            misses = NA
+        lines.append(_row([_SHORT.get(m, m), cell(t_max, None if pap is None else pap['t_max']),
+                           cell(t_mean, None if pap is None else pap['t_mean']),
+                           fmt(p99), misses, str(len(mine))]))
+    return '\n'.join(lines)
+
+
+TABLE1_NOTE = (
+    'Ideal plant (the joints follow the IK reference). Means over the seeds of each case '
+    '(seed 0 = nominal path, k >= 1 = random perturbation k). e = distance of the executed TCP '
+    'to the closest point of the geometric path; e_max, e_mean, s_mean, z_elb,mean over the '
+    'ticks with nominal time sigma < T_tot. Our robot geometry (planar arm) comes from the '
+    'project notes, not from the paper, so the numbers are not expected to match.')
+TABLE2_NOTE = (
+    'MuJoCo plant with the P-PI torque loop (outer / inner bandwidth 4 / 11 Hz), nominal paths; '
+    'e includes the tracking error of the controlled robot (measured TCP). The paper used '
+    'Gazebo.')
+TABLE3_NOTE = (
+    'Step time of the whole controller tick (Python, DAQP) over every tick of the Path X1 '
+    'runs on this machine (2 shared cores); the paper: qpOASES in MATLAB on an Intel '
+    'i5-2520M.')
+
+
+def tables_markdown(records: Sequence[dict], paths: Sequence[str],
+                    t_tots: Dict[str, Sequence[float]], methods: Sequence[str]) -> str:
+    """table.md: the tables that have runs (Table I/III: ideal, Table II: mujoco)."""
+    records = list(records)
+    agg = aggregate(records)
+    plants = {r['plant'] for r in records}
+    out = ['# Results: ours (paper)', '',
+           'Each cell is "ours (paper)"; n/a = no run / no paper value.', '']
+    t1_methods = [m for m in TABLE1_METHODS if m in methods] or list(methods)
+    if 'ideal' in plants:
+        out += ['## Table I: local vs predictive method', '', TABLE1_NOTE, '',
+                table1(agg, paths, t_tots, t1_methods), '']
+    if 'mujoco' in plants:
+        out += ['## Table II: closed-loop simulation, Fig. 2 cases', '', TABLE2_NOTE, '',
+                table2(agg), '']
+    for plant in sorted(plants):
+        if any(r['path'] == 'X1' and r['plant'] == plant for r in records):
+            out += [f'## Table III: computation time, Path X1 ({plant} plant)', '',
+                    TABLE3_NOTE, '', table3(records, t1_methods, plant=plant), '']
+    r3 = [r for r in records if r['method'] == 'predictive-p3-r3' and not r.get('error')]
+    if r3:
+        out += ['## r = 3 (jerk level, Fig. 4 runs)', '', _extra_methods(agg, r3), '']
+    bad = [r for r in records if r.get('error')]
+    if bad:
+        out += ['## Failed runs', ''] + [f"- {r['path']} T_tot {r['t_tot']:g} {r['method']} "
+                                         f"seed {r['seed']} {r['plant']}: {r['error']}"
+                                         for r in bad] + ['']
+    return '\n'.join(out)
+
+
+def _extra_methods(agg: Dict[Key, dict], records: Sequence[dict]) -> str:
+    head = ['path', 'T_tot [s]', 'plant', 'e_max [m]', 'e_mean [m]', 's_mean', 'z_elb,mean [m]',
+            'runs']
+    lines = [_row(head), _row(['---'] * len(head))]
+    for key in sorted({(r['path'], float(r['t_tot']), r['method'], r['plant'])
+                       for r in records}):
+        a = agg[key]
+        lines.append(_row([key[0], f'{key[1]:g}', key[3], fmt(a['e_max']), fmt(a['e_mean']),
+                           fmt(a['s_mean'], 's'), fmt(a['z_elb_mean'], 'z'), str(a['n'])]))
+    return '\n'.join(lines)

@@ -1,0 +1,163 @@
+"""Metrics of Tables I-III on synthetic logs with known answers; table layout."""
+import numpy as np
+import pytest
+
+from predictive_ik.errors import InputError
+from predictive_ik.evaluation.metrics import (compute_metrics, LIMIT_TOL, limit_violation_ticks,
+                                              METRIC_KEYS, motion_window)
+from predictive_ik.evaluation.paper import paper_table1, paper_table2, paper_table3
+from predictive_ik.evaluation.tables import aggregate, cell, table1, table2, tables_markdown
+from predictive_ik.paths import path_x1, path_x2
+
+N = 9
+T = 1e-3
+LOWER = -np.array([[3.0] * N, [1.5] * N, [12.0] * N])
+UPPER = -LOWER
+
+
+def _log(k: int, t_tot: float, tcp: np.ndarray, s=None, elbow=None, solve=None) -> dict:
+    """A log of k ticks whose nominal time passes T_tot at k / 2."""
+    sigma = np.linspace(0.0, 2.0 * t_tot, k, endpoint=False) + t_tot / k
+    return {'t': T * np.arange(1, k + 1), 'q': np.zeros((k, N)), 'qd': np.zeros((k, N)),
+            'qdd': np.zeros((k, N)), 'sigma': sigma,
+            's': np.ones(k) if s is None else s, 'tcp': tcp,
+            'elbow_z': np.full(k, 1.5) if elbow is None else elbow,
+            'solve_time': np.full(k, 2e-4) if solve is None else solve}
+
+
+def _circle_offset(path, k: int, offset: float) -> np.ndarray:
+    """TCP points offset radially outwards by ``offset`` [m] from the circle path."""
+    ells = np.linspace(0.0, path.length, k)
+    p = path.points(ells)
+    radial = (p - path.center) / path.radius
+    return p + offset * radial
+
+
+def test_circle_offset_gives_exact_error():
+    path = path_x1()
+    k = 1000
+    log = _log(k, 2.0, _circle_offset(path, k, 1e-3))
+    m = compute_metrics(log, path, 2.0, LOWER, UPPER, T)
+    assert m['e_max'] == pytest.approx(1e-3, abs=1e-9)
+    assert m['e_mean'] == pytest.approx(1e-3, abs=1e-9)
+    assert set(METRIC_KEYS) <= set(m)
+    assert m['limit_violations'] == 0 and m['deadline_misses'] == 0
+
+
+def test_sine_offset_along_its_normal_plane():
+    """X2 (generic distance): points pushed out of the plane y = 0.1 by 1 mm."""
+    path = path_x2()
+    k = 400
+    tcp = path.points(np.linspace(0.0, path.length, k)) + np.array([0.0, 1e-3, 0.0])
+    m = compute_metrics(_log(k, 1.6, tcp), path, 1.6, LOWER, UPPER, T)
+    assert m['e_max'] == pytest.approx(1e-3, abs=1e-9)
+    assert m['e_mean'] == pytest.approx(1e-3, abs=1e-9)
+
+
+def test_motion_window_uses_sigma_below_t_tot():
+    """s_mean, z_elb_mean, e over sigma < T_tot only; after that the values are different."""
+    path = path_x1()
+    k = 1000
+    t_tot = 2.0
+    log = _log(k, t_tot, _circle_offset(path, k, 1e-3))
+    win = motion_window(log['sigma'], t_tot)
+    assert win.sum() == 500 and win[:500].all() and not win[500:].any()
+    log['s'] = np.where(win, 0.4, 1.0)
+    log['elbow_z'] = np.where(win, 1.6, 0.0)
+    log['tcp'][~win] += 0.5 * (log['tcp'][~win] - path.center)   # 0.125 m off, outside
+    m = compute_metrics(log, path, t_tot, LOWER, UPPER, T)
+    assert m['s_mean'] == pytest.approx(0.4, abs=1e-12)
+    assert m['z_elb_mean'] == pytest.approx(1.6, abs=1e-12)
+    assert m['e_max'] == pytest.approx(1e-3, abs=1e-9)
+    assert m['duration'] == pytest.approx(0.5)
+    assert m['completed'] is True
+    # an unfinished run: the whole log is the motion
+    log['sigma'] = log['sigma'] * 0.25
+    m = compute_metrics(log, path, t_tot, LOWER, UPPER, T)
+    assert m['completed'] is False and m['duration'] == pytest.approx(1.0)
+    assert m['s_mean'] == pytest.approx(0.7, abs=1e-12)
+
+
+def test_solve_time_statistics_and_deadline_misses():
+    path = path_x1()
+    k = 1000
+    solve = np.full(k, 1e-4)
+    solve[[10, 20, 30]] = [1.5e-3, 2e-3, 0.99e-3]
+    m = compute_metrics(_log(k, 2.0, _circle_offset(path, k, 0.0), solve=solve), path, 2.0,
+                        LOWER, UPPER, T)
+    assert m['deadline_misses'] == 2
+    assert m['t_solve_max'] == pytest.approx(2e-3)
+    assert m['t_solve_mean'] == pytest.approx((997 * 1e-4 + 4.49e-3) / k)
+    assert 1e-4 <= m['t_solve_p99'] <= 2e-3
+
+
+def test_limit_violations_counted_per_tick():
+    k = 50
+    log = {'q': np.zeros((k, N)), 'qd': np.zeros((k, N)), 'qdd': np.zeros((k, N))}
+    log['q'][3, 2] = 3.0 + 2 * LIMIT_TOL            # over
+    log['q'][4, 2] = 3.0 + 0.5 * LIMIT_TOL          # within the tolerance
+    log['qd'][5, 0] = -1.6                          # under
+    log['qdd'][5, 8] = 13.0                         # same tick: counted once
+    log['qdd'][6, 1] = -12.5
+    assert np.flatnonzero(limit_violation_ticks(log, LOWER, UPPER)).tolist() == [3, 5, 6]
+    log['q_meas'] = np.zeros((k, N))
+    log['q_meas'][7, 0] = -3.1
+    log['tau'] = np.zeros((k, N))
+    log['tau'][8, 4] = 101.0
+    tau_max = np.full(N, 100.0)
+    assert np.flatnonzero(limit_violation_ticks(log, LOWER, UPPER, tau_max)).tolist() == \
+        [3, 5, 6, 7, 8]
+
+
+def test_bad_input_is_rejected():
+    path = path_x1()
+    with pytest.raises(InputError, match='t_tot'):
+        compute_metrics(_log(10, 1.0, _circle_offset(path, 10, 0.0)), path, 0.0, LOWER,
+                        UPPER, T)
+
+
+def _record(path, t, method, seed, e_max, plant='ideal'):
+    return {'path': path, 't_tot': t, 'method': method, 'seed': seed, 'plant': plant,
+            'e_max': e_max, 'e_mean': e_max / 10, 's_mean': 0.5, 'z_elb_mean': 1.6,
+            't_solve_mean': 2e-4, 't_solve_p99': 5e-4, 't_solve_max': 1e-3,
+            'deadline_misses': 1, 'limit_violations': 0, 'solver_failures': 0,
+            'duration': 1.0, 'completed': True, 'ticks': 1000, 'file': 'x.npz'}
+
+
+def test_paper_values_are_packaged():
+    assert paper_table1('X1', 0.5, 'local')['e_max'] == pytest.approx(1.17e-1)
+    assert paper_table1('X2', 2.0, 'predictive-p5')['z_elb_mean'] == pytest.approx(1.46)
+    assert paper_table1('X1', 3.0, 'local') is None
+    assert paper_table2('2d', 'predictive-p3')['s_mean'] == pytest.approx(0.594)
+    assert paper_table3('predictive-p5')['t_max'] == pytest.approx(2.3e-3)
+
+
+def test_aggregate_means_over_seeds_and_table_cells():
+    recs = [_record('X1', 2.0, 'local', 1, 1e-2), _record('X1', 2.0, 'local', 2, 3e-2),
+            _record('X1', 2.0, 'predictive-p3', 1, 1e-3),
+            _record('X1', 2.0, 'predictive-p3', 2, 1e-3)]
+    agg = aggregate(recs)
+    a = agg[('X1', 2.0, 'local', 'ideal')]
+    assert a['n'] == 2 and a['e_max'] == pytest.approx(2e-2) and a['deadline_misses'] == 2
+    md = table1(agg, ['X1'], {'X1': [2.0]}, ('local', 'predictive-p3'))
+    row = [ln for ln in md.splitlines() if ln.startswith('| 2 |')][0]
+    assert cell(2e-2, 1.67e-2) == '2.00e-02 (1.67e-02)'
+    assert '2.00e-02 (1.67e-02)' in row          # e_max local: ours (paper)
+    assert '1.00e-03 (2.59e-04)' in row          # e_max p = 3
+    assert '0.500 (0.964)' in row                # s_mean p = 3
+    assert '20 (64.5)' in row                    # ratio local / p3: 2e-2/1e-3, 1.67e-2/2.59e-4
+    md2 = table2(aggregate([_record('X2', 0.8, 'local', 0, 0.1, 'mujoco')]))
+    row2 = [ln for ln in md2.splitlines() if ln.startswith('| 2d |')][0]
+    assert '1.00e-01 (1.53e-01)' in row2 and 'n/a (5.31e-03)' in row2
+
+
+def test_tables_markdown_sections():
+    recs = [_record('X1', 2.0, m, 0, 1e-3) for m in ('local', 'predictive-p3')]
+    recs.append(_record('X1', 2.0, 'local', 0, 1e-2, 'mujoco'))
+    recs.append({'path': 'X1', 't_tot': 0.5, 'method': 'local', 'seed': 0, 'plant': 'ideal',
+                 'error': 'SolverError: boom', 'file': None})
+    md = tables_markdown(recs, ['X1'], {'X1': [0.5, 2.0]}, ['local', 'predictive-p3'])
+    for title in ('Table I', 'Table II', 'Table III', 'Failed runs'):
+        assert title in md
+    assert 'SolverError: boom' in md
+    assert '| 0.5 | n/a (1.17e-01)' in md
