@@ -32,6 +32,7 @@ setup(
             'replay = predictive_ik.ros.replay_node:main',
             'send_path = predictive_ik.ros.send_path:main',
             'predictive-ik-eval = predictive_ik.evaluation.cli:main',
+            'ik_node = predictive_ik.ros.ik_node:main',
         ],
     },
 )
