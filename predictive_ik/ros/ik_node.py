@@ -105,7 +105,8 @@ REST_SPEED = 1e-4
 #: held at the end point before braking in joint space (ctl.hold) [s].
 END_SETTLE_TIME = 1.0
 #: After a stop ramp has brought s to 0, at most this long for the reference to come to rest
-#: before braking explicitly (ctl.hold) [s].
+#: (TCP held on the path) before braking in joint space (ctl.hold) [s]. Short: with s = 0
+#: the elbow-height task of the core still moves the arm in the null space.
 SETTLE_TIME = 0.2
 #: Slack of the final command guard over the limits (the QP keeps 1e-6 inside) [SI].
 LIMIT_GUARD = 1e-6
@@ -285,6 +286,9 @@ class IKNode(Node):
         self.rejections = deque(maxlen=REJECTION_HISTORY)
         self.last_rejected = None
         self.events = deque(maxlen=REJECTION_HISTORY)  # (state changes, stops) for tests/tools
+        #: reference state when a stop began: dict(reason, ticks, q, qd, sigma, s)
+        self.stop_records = deque(maxlen=REJECTION_HISTORY)
+        self.duplicates = 0
         self._pending_config = None
 
         # timing statistics
@@ -342,7 +346,8 @@ class IKNode(Node):
         ik = self.config.ik
         self.get_logger().info(
             f'predictive IK: {self.n} joints, T = {self.T} s, method {ik.method}, r = '
-            f'{ik.order}, p = {ik.instants}, {ik.formulation}, solver {self.config.solver.backend}')
+            f'{ik.order}, p = {ik.instants}, {ik.formulation}, '
+            f'solver {self.config.solver.backend}')
 
     def _kinematics(self) -> Kinematics:
         r = self.robot
@@ -449,6 +454,7 @@ class IKNode(Node):
                 result = None
             if result is not None and result.seq == self._seq:
                 if result.kind == 'duplicate':
+                    self.duplicates += 1
                     self.get_logger().info('ignored a Path identical to one already run '
                                            '(same stamps and positions)')
                 elif result.kind == 'resume' and result.trajectory is None:
@@ -498,6 +504,13 @@ class IKNode(Node):
                         f'{what}: L = {main.length:.3g} m, T_tot = {main.duration:.3g} s'
                         f'{approach_text} (prepared in {prep.check_time * 1e3:.0f} ms)')
 
+    def _record_stop(self, reason: str) -> None:
+        z = self.ctl.z
+        self.stop_records.append(dict(
+            reason=reason, ticks=self.ticks, q=z[:, 0].copy(),
+            qd=z[:, 1].copy() if self.ctl.order >= 2 else self.ctl.cmd.qd.copy(),
+            sigma=self.ctl.cmd.sigma, s=self.ctl.cmd.s))
+
     def _set_state(self, state: str, why: str, level: str = 'info') -> None:
         if state != self.state:
             self.state = state
@@ -510,6 +523,7 @@ class IKNode(Node):
         self._seq += 1                            # results still in the worker are dropped
         self._resume = None
         if self.state in (APPROACH, TRACKING) and self.ctl.trajectory is not None:
+            self._record_stop(why)
             self.ctl.request_stop()
             self._settle_ticks = 0
             self._set_state(STOPPING, f'{why}: s ramps to 0 over {self.config.ik.stop_time} s')
@@ -590,6 +604,7 @@ class IKNode(Node):
                     sigma = ctl.cmd.sigma if self.state == TRACKING else 0.0
                     self._resume = (self._main, sigma)
                 if self.state in _MOVING:
+                    self._record_stop('stale joint_states')
                     ctl.hold()
                     self._set_state(STOPPING, 'stale joint_states: braking at the '
                                     'acceleration limits', 'warn')
@@ -604,6 +619,7 @@ class IKNode(Node):
                 self._reject(f'JointState.position[{name}]', float(self.q_meas[
                     self.joint_names.index(name)]), f'{gap:.4g} rad from the reference > '
                     f'drift_tolerance = {self.params["drift_tolerance"]} rad: braking')
+                self._record_stop('drift')
                 ctl.hold()
                 self._resume = None
                 self._set_state(STOPPING, 'measured state drifted from the reference', 'warn')
@@ -631,6 +647,11 @@ class IKNode(Node):
                 if ctl.s_cap <= 0.0:
                     self._settle_ticks += 1
                     if ctl.done or self._settle_ticks > settle:
+                        e_ref, _ = self.task_errors()
+                        self._event(f'stopped along the path (reference at rest: {ctl.done}, '
+                                    f'TCP error {e_ref * 1e3:.3g} mm): holding')
+                        if self.stop_records:
+                            self.stop_records[-1]['path_error_at_hold'] = e_ref
                         ctl.hold()
             elif self._at_rest():
                 self._main = None
@@ -674,7 +695,8 @@ class IKNode(Node):
         try:
             cmd = self.ctl.step()
         except Exception as exc:  # noqa: BLE001 - never crash the loop: brake instead
-            self.get_logger().error(f'IK step failed ({exc!r}): braking', throttle_duration_sec=1.0)
+            self.get_logger().error(f'IK step failed ({exc!r}): braking',
+                                    throttle_duration_sec=1.0)
             self.ctl.hold()
             self._set_state(STOPPING, 'IK step failed', 'error')
             cmd = self.ctl.step()
