@@ -21,7 +21,7 @@ predictive_ik:
       order: 2                    # r: 1 velocity, 2 acceleration, 3 jerk
       horizon: 0.1                # tau_p [s]
       instants: 3                 # p = c, placed by (16)
-      formulation: hierarchical   # hierarchical (20) | weighted (21)
+      formulation: weighted       # weighted (21): one QP a tick | hierarchical (20): 4 QPs a tick
       weights: [1.0e6, 1.0e3, 10.0]   # lambda_1..3 of (21)
       clik_gain: 200.0            # K = k I of (19) [1/s]
       task_dim: 3                 # m: 3 position, 6 pose

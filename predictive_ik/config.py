@@ -106,7 +106,7 @@ class IKConfig:
     order: int = 2
     horizon: float = 0.1
     instants: int = 3
-    formulation: str = 'hierarchical'
+    formulation: str = 'weighted'
     weights: Tuple[float, float, float] = (1e6, 1e3, 10.0)
     clik_gain: float = 200.0
     task_dim: int = 3

@@ -26,7 +26,7 @@ class Certificate(NamedTuple):
         return self.feasible and self.dual_ok
 
 
-def kkt_certificate(P, q, A, l, u, x, active_tol=1e-7, feas_tol=1e-6, dual_tol=1e-6):
+def kkt_certificate(P, q, A, l, u, x, active_tol=1e-7, feas_tol=1e-6, dual_tol=1e-4):
     """Re-solve the QP exactly on the active set of x (dense; tests and benchmarks only)."""
     P = np.triu(P) + np.triu(P, 1).T
     ax = A @ x

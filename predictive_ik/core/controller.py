@@ -23,6 +23,11 @@ from predictive_ik.errors import InputError
 #: Largest state excess over a limit tolerated before a solution is replaced by braking
 #: (solver tolerance; the tests check limits to 1e-6).
 LIMIT_SLACK = 1e-7
+#: q_hat of (18) from the previous plans (the paper) rather than the free response L0 z0. The
+#: mean of the last two plans is used: with the last plan alone the linearisation point and the
+#: plan fed each other into a period-2 oscillation of the move (measured on X1, 2 s: 1325 jumps
+#: of the move > 5 rad/s^2 in one tick, 944 reversed within 5 ticks; with the mean: 36 and 25).
+PREDICT_WITH_PLAN = True
 #: (the QP keeps BOUND_MARGIN = 1e-6 inside the limits, see core/formulation.py)
 #: Diagonal added to the singular Hessians of the earlier levels of (20) for DAQP; it picks one
 #: of the level's minimisers, whose residual the later levels then keep within the tolerance.
@@ -99,6 +104,7 @@ class PredictiveIK:
         self.integrator = Integrator(r, self.T)
         self.z = np.zeros((n, r))
         self.plan = np.zeros((self.horizon.c, n))
+        self._plan_prev = np.zeros((self.horizon.c, n))
         self.x = np.zeros(self.qp.nv)
         self._x_level = np.zeros(self.qp.nv)
         self._Q = np.zeros((p + 1, n))
@@ -175,7 +181,10 @@ class PredictiveIK:
         self.trajectory = None
 
     def request_stop(self) -> None:
-        """Stop along the path: s is capped by a ramp to 0 over ik.stop_time."""
+        """Stop along the path: s is capped by a ramp from its value down to 0 at a rate of
+        1 / ik.stop_time [1/s], so the TCP stays on the path while it slows down."""
+        if not self.stop_requested:
+            self.s_cap = min(self.s_cap, self.cmd.s)
         self.stop_requested = True
 
     @property
@@ -205,7 +214,7 @@ class PredictiveIK:
                     self._brake('unsafe')
                 else:
                     self.z[:] = self._z_next
-                    s1 = float(self.x[self.qp.nu])
+                    s1 = float(self.x[self.qp.applied_scaling])
                     cmd.sigma += self.T * cmd.s
                     cmd.s = min(max(s1, 0.0), 1.0)
                     cmd.braking = False
@@ -271,7 +280,8 @@ class PredictiveIK:
         h, Q = self.horizon, self._Q
         Q[0] = self.z[:, 0]
         np.matmul(h.Ls[0], self.z.T, out=Q[1:])
-        Q[1:] += h.Fs[0] @ self.plan
+        if PREDICT_WITH_PLAN:
+            Q[1:] += h.Fs[0] @ (0.5 * (self.plan + self._plan_prev))
         self.kin.evaluate(Q)
 
     def _task_terms(self, measured_tcp) -> None:
@@ -297,6 +307,9 @@ class PredictiveIK:
             np.einsum('ij,ij->i', self._xd_des[1:], self._xd_des[1:], out=self._elbow_rate)
             np.sqrt(self._elbow_rate, out=self._elbow_rate)
             self._elbow_rate *= self._inv_length
+            # like x', the elbow rate is per nominal second: scale it by the planned s_i, so
+            # that the arm stops moving in the null space when the timing law stops
+            self._elbow_rate *= self.x[self.qp.nu:]
 
     def _solve(self, measured_tcp) -> bool:
         self._predict_and_evaluate()
@@ -313,6 +326,7 @@ class PredictiveIK:
             ok = res.ok
             self.cmd.status = res.status
         if ok:
+            self._plan_prev[:] = self.plan
             self.plan[:] = self.x[:qp.nu].reshape(self.horizon.c, self.n)
         self.stats.statuses[self.cmd.status] = self.stats.statuses.get(self.cmd.status, 0) + 1
         return ok

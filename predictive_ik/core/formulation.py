@@ -21,7 +21,8 @@ from predictive_ik.core.horizon import Horizon
 from predictive_ik.core.limits import JointLimits
 from predictive_ik.core.qp import QPData
 
-#: Weight of the min-norm part of w4 relative to the u_1 - u_2 tie.
+#: Weights of the joint-velocity and min-norm parts of w4 relative to the u_1 - u_2 tie.
+VELOCITY_SHARE = 1.0
 MIN_NORM_SHARE = 1e-4
 #: Bounds of (22) and (26) are tightened by this much [SI], so that a solution within the solver's
 #: primal tolerance still meets the true limits.
@@ -79,6 +80,8 @@ class PredictiveQP:
         self.A2 = np.zeros((p, self.nv))
         self.A2[:, self.nu:] = np.eye(p)
         self.b2 = np.ones(p)
+        #: index of the applied scaling s_1 in x: sigma(k+1) = sigma(k) + T s_1(k)
+        self.applied_scaling = self.nu
         if secondary == 'elbow_height':
             self.A3 = np.zeros((p, self.nv))
             self._A3u = self.A3[:, :self.nu].reshape(p, c, n)
@@ -118,7 +121,8 @@ class PredictiveQP:
                 blk[:, :self.nu] = np.kron(self.F1s, eye) - np.kron(self.Fs[0], eye) * np.tile(
                     slope, p)[:, None]
                 blocks.append(blk)
-        self.n_fixed = sum(b.shape[0] for b in blocks)
+        self._bounds_end = sum(b.shape[0] for b in blocks)
+        self.n_fixed = self._bounds_end
         self.lock_rows = {}
         if hierarchical:
             start = self.n_fixed
@@ -192,6 +196,8 @@ class PredictiveQP:
         if self.secondary == 'elbow_height':
             self._A3u = self.A3[:, :self.nu].reshape(p, c, n)
         self._b1v = self.b1.reshape(p, m)
+        self._b4v = self.b4[self._vel_rows].reshape(p, n)
+        self._sqrt_vel = np.sqrt(VELOCITY_SHARE)
         if self.secondary == 'joint_range':
             self._b3v = self.b3.reshape(p, n)
         self._row_w = np.zeros(self.R.shape[0])
@@ -219,26 +225,35 @@ class PredictiveQP:
         return mask
 
     def smoothing_rows(self):
-        """The move-determining level w4 = ||u_1 - u_2||^2 + eps (||u||^2 + ||1 - s||^2).
+        """The move-determining level w4 (b4 partly set per tick, see update):
+
+            w4 = ||u_1 - u_2||^2 + VELOCITY_SHARE ||qd(tau)||^2 + MIN_NORM_SHARE ||[u; s - 1]||^2
 
         In (18) the first move u_1 acts for one period only, so the cost barely depends on it and
-        even an exact solver lets it jump between its bounds. Tying u_1 to u_2 (which acts for
-        tau_2 - tau_1 and is well determined by the task) costs nothing in path or scaling, and
-        the small min-norm part (MIN_NORM_SHARE) makes the level definite for the hierarchical
-        form. At r = 3 u is the jerk, so the min-norm part is the paper's jerk minimisation.
+        even an exact solver lets it jump between its bounds: tying u_1 to u_2 (which acts for
+        tau_2 - tau_1 and is set by the task) costs nothing in path or scaling. At r >= 2 an
+        input-norm term leaves null-space velocity undamped (self-motion continues at constant
+        speed and eats the velocity bounds), so the predicted joint velocities qd(tau) =
+        L1 z0 + F1 u are minimised too. The small last part makes the level definite; at r = 3
+        it is the paper's jerk minimisation.
         """
-        n, c = self.n, self.c
+        n, c, p = self.n, self.c, self.p
         rows = []
         if c >= 2:
             tie = np.zeros((n, self.nv))
             tie[:, :n] = np.eye(n)
             tie[:, n:2 * n] = -np.eye(n)
             rows.append(tie)
+        vel = np.zeros((p * n, self.nv))
+        vel[:, :self.nu] = np.sqrt(VELOCITY_SHARE) * np.kron(self.F1s, np.eye(n))
+        rows.append(vel)
         norm = np.sqrt(MIN_NORM_SHARE) * np.eye(self.nv)   # ||u||^2 and ||1 - s||^2
         rows.append(norm)
         A4 = np.vstack(rows)
         b4 = np.zeros(A4.shape[0])
         b4[-self.p:] = np.sqrt(MIN_NORM_SHARE)
+        start = n if c >= 2 else 0
+        self._vel_rows = slice(start, start + p * n)
         return A4, b4
 
     # ----------------------------------------------------------------- per tick
@@ -257,6 +272,7 @@ class PredictiveQP:
         # -L1 z0: minus the free response of the velocity at the instants (0 for r = 1)
         if self.r >= 2:
             np.matmul(self._negL1s, z0.T, out=self._neg_qd_free)
+            np.multiply(self._neg_qd_free, self._sqrt_vel, out=self._b4v)
         # w1 (18)-(19): rows J_i F1 u - (x'_i + K e_c) s_i, target -J_i L1 z0
         np.multiply(self.F1s[:, None, :, None], J[:, :, None, :], out=self._A1u)
         np.add(v, e_c_gain, out=self._vel)
@@ -302,7 +318,7 @@ class PredictiveQP:
     def _affine_bounds(self) -> None:
         """Probe _bounds_direct: l, u rows of (22)/(26) = G z0 + c, joint by joint."""
         p, r, n = self.p, self.r, self.n
-        s0, s1 = self._row_d[0], self.n_fixed
+        s0, s1 = self._row_d[0], self._bounds_end
         k = (s1 - s0) // (p * n)
         self._l_aff = self.data.l[s0:s1].reshape(k, p, n)
         self._u_aff = self.data.u[s0:s1].reshape(k, p, n)
