@@ -37,7 +37,7 @@ predictive_ik:
       eps_rel: 1.0e-5
       max_iter: 4000
       time_limit: 0.0008          # soft limit per solve [s] (OSQP time_limit), 0 = none
-      polishing: true
+      polishing: false            # OSQP polish (it prints "Polishing not needed" on stdout)
       warm_starting: true
     sim:
       timestep: 0.001             # MuJoCo step [s]

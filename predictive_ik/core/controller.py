@@ -216,7 +216,7 @@ class PredictiveIK:
                     self.z[:] = self._z_next
                     s1 = float(self.x[self.qp.applied_scaling])
                     cmd.sigma += self.T * cmd.s
-                    cmd.s = min(max(s1, 0.0), 1.0)
+                    cmd.s = min(max(s1, 0.0), self.s_cap)   # s_cap <= 1
                     cmd.braking = False
                     cmd.status = 'ok'
             else:

@@ -127,7 +127,7 @@ class OsqpBackend:
 
 
 class DaqpBackend:
-    """DAQP, a dense dual active-set solver (exact to its tolerances), warm-started.
+    """DAQP, a dense dual active-set solver (exact to its tolerances), warm-started by duals.
 
     The first ``data.n_bounds`` rows of A must be the identity (simple bounds on x): DAQP takes
     them as bounds, the remaining rows as general constraints.
@@ -155,28 +155,34 @@ class DaqpBackend:
         self._Ag = np.ascontiguousarray(data.A[nb:])
         self._iu = np.triu_indices(data.nv, 1)
         self._eq = np.zeros(data.nc, dtype=bool)
+        self._gap = np.zeros(data.nc)
         #: added to P's diagonal: 0 for a definite P, > 0 for the singular levels of (20)
         self.regularisation = 0.0
         self._lam_prev = None
 
-    def _fill(self) -> None:
+    def _fill(self, equalities: bool) -> None:
         d = self.data
         self._H[:] = d.P                              # P is kept symmetric by its owner
-        np.clip(d.u, -self._INF, self._INF, out=self._bu)
-        np.clip(d.l, -self._INF, self._INF, out=self._bl)
-        np.less(self._bu - self._bl, 1e-12, out=self._eq)
-        self._sense[:] = 0
-        self._sense[self._eq] = 5
+        np.minimum(d.u, self._INF, out=self._bu)
+        np.maximum(d.l, -self._INF, out=self._bl)
+        self._sense.fill(0)
+        if equalities:                                # lock rows of (20): l = u
+            np.subtract(self._bu, self._bl, out=self._gap)
+            np.less(self._gap, 1e-12, out=self._eq)
+            self._sense[self._eq] = 5
 
     def solve(self, x_out: np.ndarray, update_a: bool = True) -> QPResult:
         """Solve the current values of data; the solution is written into x_out.
 
-        daqp.Model's warm-started updates returned solutions that ignored updated bounds here
-        (daqp 0.11, measured against a fresh solve), so each tick calls the stateless solver.
+        update_a=False promises that A did not change and holds no equality rows (the weighted
+        form). The stateless call is used: daqp.Model keeps the arrays given at set-up and
+        rescales them in place, so in-place updates went wrong (bounds ignored, daqp 0.11);
+        with fresh copies it was right but no faster (185 against 170 us, measured).
         """
         t0 = time.perf_counter()
-        self._fill()
-        self._Ag[:] = self.data.A[self._nb:]
+        self._fill(update_a)
+        if update_a:
+            self._Ag[:] = self.data.A[self._nb:]
         if self.regularisation > 0.0:
             self._H.flat[::self.data.nv + 1] += self.regularisation
         warm = {} if self._lam_prev is None else {'dual_start': self._lam_prev}
