@@ -33,6 +33,7 @@ setup(
             'send_path = predictive_ik.ros.send_path:main',
             'predictive-ik-eval = predictive_ik.evaluation.cli:main',
             'ik_node = predictive_ik.ros.ik_node:main',
+            'analyze = predictive_ik.bags.analyze:main',
         ],
     },
 )
