@@ -43,11 +43,10 @@ def _circle_error(tcp, center, radius):
 def test_follows_path_on_sim(env):
     sim = env.add(SimNode(context=env.context, namespace=env.namespace, parameter_overrides=[
         Parameter('realtime_factor', value=SIM_RTF), Parameter('publish_clock', value=True)]))
-    # minimum-norm secondary task: the elbow-height task currently drives joints to their speed
-    # limits on this small circle (core behaviour), and the sim's P-PI lag then trips the
-    # drift check; this test is about the node
+    # no secondary task: this test is about the node (with the weighted form (21), the
+    # minimum-norm task at lambda_3 = 10 competes with the scaling and slows this path a lot)
     ik = ik_node(env, use_sim_time=True, publish_joint_trajectory=True,
-                 **{'ik.secondary_task': 'minimum_norm'})
+                 **{'ik.secondary_task': 'none'})
     probe = env.probe()
     status = probe.listen('predictive_ik/status', DiagnosticArray)
     scaling = probe.listen('predictive_ik/scaling', Float64, qos=1000)

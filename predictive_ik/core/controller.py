@@ -100,11 +100,15 @@ class PredictiveIK:
             lam1, lam2, lam3 = ik.weights
             self.weights = {'task': lam1, 'scaling': lam2, 'secondary': lam3,
                             'smoothing': ik.smoothing}
+            self.qp.set_weights(self.weights)
             self.backend = make_backend(self.qp.data, solver)
         self.integrator = Integrator(r, self.T)
         self.z = np.zeros((n, r))
         self.plan = np.zeros((self.horizon.c, n))
         self._plan_prev = np.zeros((self.horizon.c, n))
+        self._plan_sum = np.zeros((self.horizon.c, n))
+        self._plan_q = np.zeros((p, n))
+        self._half_F0 = 0.5 * self.horizon.Fs[0]
         self.x = np.zeros(self.qp.nv)
         self._x_level = np.zeros(self.qp.nv)
         self._Q = np.zeros((p + 1, n))
@@ -121,6 +125,7 @@ class PredictiveIK:
         self._elbow_rate = np.zeros(p)
         self._u = np.zeros(n)
         self._z_next = np.zeros((n, r))
+        self._u_lo, self._u_hi = self.limits.lower[r], self.limits.upper[r]
         self._cq, self._cqd, self._h = self._safety_rows()
         self._gap = np.zeros_like(self._h)
         self._gap2 = np.zeros_like(self._h)
@@ -206,8 +211,8 @@ class PredictiveIK:
         else:
             ok = self._solve(measured_tcp)
             if ok:
-                np.clip(self.x[:self.n], self.limits.lower[self.order],
-                        self.limits.upper[self.order], out=self._u)
+                np.minimum(self.x[:self.n], self._u_hi, out=self._u)
+                np.maximum(self._u, self._u_lo, out=self._u)
                 self._z_next[:] = self.z
                 self.integrator.step(self._z_next, self._u)
                 if self._unsafe(self._z_next):
@@ -281,7 +286,9 @@ class PredictiveIK:
         Q[0] = self.z[:, 0]
         np.matmul(h.Ls[0], self.z.T, out=Q[1:])
         if PREDICT_WITH_PLAN:
-            Q[1:] += h.Fs[0] @ (0.5 * (self.plan + self._plan_prev))
+            np.add(self.plan, self._plan_prev, out=self._plan_sum)
+            np.matmul(self._half_F0, self._plan_sum, out=self._plan_q)
+            Q[1:] += self._plan_q
         self.kin.evaluate(Q)
 
     def _task_terms(self, measured_tcp) -> None:
@@ -321,7 +328,7 @@ class PredictiveIK:
             ok = self._solve_hierarchical(s_cap)
         else:
             qp.set_scaling_cap(s_cap)
-            qp.set_weighted_cost(self.weights)
+            qp.weighted_cost()
             res = self.backend.solve(self.x, update_a=False)
             ok = res.ok
             self.cmd.status = res.status

@@ -201,13 +201,22 @@ class PredictiveQP:
         if self.secondary == 'joint_range':
             self._b3v = self.b3.reshape(p, n)
         self._row_w = np.zeros(self.R.shape[0])
+        self._row_w_col = self._row_w[:, None]
         self._RW = np.zeros_like(self.R)
+
+    def set_weights(self, weights) -> None:
+        """Row weights of (21) from {level: lambda}."""
+        for name, rows in self.level_rows.items():
+            self._row_w[rows] = weights.get(name, 0.0)
 
     def set_weighted_cost(self, weights) -> None:
         """(21): P = sum_k w_k A_k' A_k, q = -sum_k w_k A_k' b_k for {level: w_k}."""
-        for name, rows in self.level_rows.items():
-            self._row_w[rows] = weights.get(name, 0.0)
-        np.multiply(self.R, self._row_w[:, None], out=self._RW)
+        self.set_weights(weights)
+        self.weighted_cost()
+
+    def weighted_cost(self) -> None:
+        """(21) with the weights of set_weights: P = R' W R, q = -R' W b."""
+        np.multiply(self.R, self._row_w_col, out=self._RW)
         np.matmul(self._RW.T, self.R, out=self.data.P)
         np.matmul(self._RW.T, self.b, out=self.data.q)
         np.negative(self.data.q, out=self.data.q)
