@@ -109,8 +109,13 @@ def find_topics(bag) -> Dict[str, str]:
     return found
 
 
-def _messages(bag, topic: str) -> list:
-    return list(read_bag(bag, topics=[topic]))
+def _read_streams(bag, topics: Dict[str, str]) -> Dict[str, list]:
+    """One pass over the bag: stream name -> its messages in time order."""
+    by_topic = {topic: key for key, topic in topics.items()}
+    out: Dict[str, list] = {key: [] for key in topics}
+    for m in read_bag(bag, topics=list(by_topic)):
+        out[by_topic[m.topic]].append(m)
+    return out
 
 
 def status_records(messages) -> List[dict]:
@@ -241,20 +246,21 @@ def analyze_bag(bag, path_spec: Optional[str] = None, t_tot: Optional[float] = N
     config = load_config() if config is None else config
     robot = config.robot
     topics = find_topics(bag)
-    js = joint_state_arrays(_messages(bag, topics['joint_states']), robot.joints)
-    cmd = trajectory_point_arrays(_messages(bag, topics['command']))
+    streams = _read_streams(bag, topics)
+    js = joint_state_arrays(streams['joint_states'], robot.joints)
+    cmd = trajectory_point_arrays(streams['command'])
     if cmd.positions.shape[1] != robot.n:
         raise InputError(f'joint commands have {cmd.positions.shape[1]} positions, the robot '
                          f'{robot.n} joints')
-    sc = float64_arrays(_messages(bag, topics['scaling'])) if 'scaling' in topics else None
-    tp = pose_arrays(_messages(bag, topics['tcp_pose'])) if 'tcp_pose' in topics else None
-    status = status_records(_messages(bag, topics['status'])) if 'status' in topics else []
+    sc = float64_arrays(streams['scaling']) if 'scaling' in topics else None
+    tp = pose_arrays(streams['tcp_pose']) if 'tcp_pose' in topics else None
+    status = status_records(streams['status']) if 'status' in topics else []
 
     if path_spec is not None:
         path, t_tot = resolve_path_arg(path_spec, t_tot)
         source = f'--path {path_spec}'
     elif 'path' in topics:
-        pts, rel = path_points(_messages(bag, topics['path']))
+        pts, rel = path_points(streams['path'])
         path = path_from_points(pts)
         if t_tot is None and rel.size and rel[-1] > 0.0:
             t_tot = float(rel[-1])
