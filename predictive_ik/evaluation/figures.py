@@ -26,10 +26,12 @@ from predictive_ik.paths import distance_to_path, Trajectory  # noqa: E402
 
 #: Resolution of the saved figures [dots per inch] (keeps the PNGs well below 300 kB).
 DPI = 90
+#: Resolution of the joint-signal grids (Figs. 3-4), which hold many dense curves [dpi].
+GRID_DPI = 72
 #: Samples of the desired path drawn [-].
 PATH_SAMPLES = 2000
 #: Half-width of the zoomed inset: this many times the worst deviation, at least MIN_ZOOM [m].
-ZOOM_FACTOR = 4.0
+ZOOM_FACTOR = 2.0
 MIN_ZOOM = 5e-3
 #: Joints drawn in Figs. 3-4 (the paper omits the ninth, which does not move the TCP).
 N_JOINTS_DRAWN = 8
@@ -120,14 +122,22 @@ def fig2(records: Sequence[dict], out_dir: Path, path: str, t_tot: float,
 
 
 def _joint_grid(runs: Dict[str, Dict[str, np.ndarray]], quantities, limits, title: str,
-                out: Path, styles) -> Path:
-    """n_joints x len(quantities) grid of signals vs time with +-limit lines."""
+                out: Path, styles, wrap: int = 1) -> Path:
+    """Grid of signals vs time with +-limit lines: one panel per (joint, quantity).
+
+    With one quantity, ``wrap`` > 1 spreads the joints over that many columns.
+    """
     nj = N_JOINTS_DRAWN
     nq = len(quantities)
-    fig, axes = plt.subplots(nj, nq, figsize=(3.2 * nq, 1.3 * nj), sharex=True, squeeze=False)
+    wrap = wrap if nq == 1 else 1
+    rows = -(-nj // wrap)
+    ncols = nq * wrap
+    fig, axes = plt.subplots(rows, ncols, figsize=(3.2 * ncols, 1.3 * rows + 0.6),
+                             sharex=True, squeeze=False)
     for col, (key, label) in enumerate(quantities):
         for j in range(nj):
-            ax = axes[j, col]
+            r, c = (j % rows, col + nq * (j // rows))
+            ax = axes[r, c]
             for m, log in runs.items():
                 if key in log:
                     ax.plot(log['t'], log[key][:, j], **styles[m])
@@ -136,16 +146,15 @@ def _joint_grid(runs: Dict[str, Dict[str, np.ndarray]], quantities, limits, titl
                 ax.axhline(lim[j], color='tab:blue', ls='--', lw=0.8)
                 ax.axhline(-lim[j], color='tab:blue', ls='--', lw=0.8)
             ax.tick_params(labelsize=6)
-            if col == 0:
-                ax.set_ylabel(f'joint {j + 1}', fontsize=7)
-            if j == 0:
+            ax.set_ylabel(f'joint {j + 1}', fontsize=7)
+            if r == 0:
                 ax.set_title(label, fontsize=8)
-        axes[-1, col].set_xlabel('t [s]', fontsize=7)
-    handles, labels = axes[0, 0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc='upper right', fontsize=7)
+            if r == rows - 1:
+                ax.set_xlabel('t [s]', fontsize=7)
+    axes[0, 0].legend(fontsize=6, loc='lower left')
     fig.suptitle(title, fontsize=9)
     fig.tight_layout(rect=(0, 0, 1, 0.97))
-    fig.savefig(out, dpi=DPI)
+    fig.savefig(out, dpi=GRID_DPI)
     plt.close(fig)
     return out
 
@@ -195,7 +204,7 @@ def fig4(records: Sequence[dict], out_dir: Path, plant: str, config) -> Optional
                                        label='predictive p = 3, r = 3'), 'local': _GREY}
     return _joint_grid(runs, [('qdd', 'qdd [rad/s^2]')], _limits(config),
                        f'Path {path}, T_tot = {t_tot:g} s, r = 3 ({plant} plant)',
-                       out_dir / f'fig4_{path}_T{t_tot:g}_{plant}.png', styles)
+                       out_dir / f'fig4_{path}_T{t_tot:g}_{plant}.png', styles, wrap=2)
 
 
 def fig_scaling(records: Sequence[dict], out_dir: Path, path: str, t_tot: float,
