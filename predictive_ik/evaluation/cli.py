@@ -20,8 +20,8 @@ from typing import List, Optional, Sequence
 from predictive_ik.errors import PredictiveIKError
 from predictive_ik.evaluation.experiment import (CLIK_FEEDBACK, DEFAULT_METHODS,
                                                  DEFAULT_SETTLE, ENDS, expand_specs,
-                                                 load_eval_path_file, METHODS, PathCase,
-                                                 PLANTS, RunSpec)
+                                                 FORMULATIONS, load_eval_path_file, METHODS,
+                                                 PathCase, PLANTS, RunSpec)
 from predictive_ik.evaluation.paper import TABLE2_CASES, TABLE2_METHODS
 from predictive_ik.evaluation.sweep import run_specs
 from predictive_ik.evaluation.tables import tables_markdown
@@ -59,6 +59,9 @@ def build_parser() -> argparse.ArgumentParser:
                         "is at rest ('done')")
     p.add_argument('--clik-feedback', choices=CLIK_FEEDBACK, default='reference',
                    help='TCP used by the CLIK term (19) on the MuJoCo plant')
+    p.add_argument('--formulation', choices=FORMULATIONS, default=None,
+                   help='override the per-path formulation (default: X1 hierarchical, '
+                        'X2 weighted as the paper; path files may set it)')
     p.add_argument('--config', default=None, metavar='FILE', help='package config file')
     p.add_argument('--no-figures', action='store_true', help='skip the PNG figures')
     p.add_argument('--report-only', action='store_true',
@@ -81,7 +84,7 @@ def _cases(args) -> List[PathCase]:
 def _options(args) -> dict:
     return dict(path_file=os.path.abspath(args.path_file) if args.path_file else None,
                 t_max=args.t_max, settle=args.settle, clik_feedback=args.clik_feedback,
-                end=args.end,
+                end=args.end, formulation=args.formulation,
                 config_file=os.path.abspath(args.config) if args.config else None)
 
 
