@@ -34,6 +34,10 @@ def test_runspec_validation_and_path_resolution():
     assert pert.formulation == 'weighted'
     np.testing.assert_allclose(pert.path.start, paper_path('X2', seed=3).start)
     assert not np.allclose(pert.path.start, paper_path('X2').start)
+    assert resolve_path(RunSpec('X2', 1.6, 'local', 0, formulation='hierarchical')) \
+        .formulation == 'hierarchical'
+    with pytest.raises(InputError, match='formulation'):
+        RunSpec('X1', 2.0, 'local', 0, formulation='mixed')
 
 
 def test_path_file_with_formulation(tmp_path):
