@@ -155,8 +155,10 @@ def test_synthetic_bag_known_offset(tmp_path, synthetic):
     assert m['q_meas_violations'] == 0
     assert m['completed'] is True
     assert m['segments'] == 2
-    # from the first command of the path to the last state of the motion
-    assert m['duration'] == pytest.approx((ks.size * DT_NS - CMD_LAG_NS) * 1e-9, abs=1e-12)
+    # header stamps: from the first state after the path's first command to the last state
+    # of the motion
+    assert m['duration'] == pytest.approx((ks.size - 1) * DT_NS * 1e-9, abs=1e-9)
+    assert m['recorder_lag_max'] == 0.0
     assert m['t_solve_max'] == pytest.approx(0.0009)
     assert m['deadline_misses'] >= 1
     table = format_table(m)
@@ -210,6 +212,7 @@ def test_record_replay_analyze_round_trip(tmp_path, synthetic):
     for key in ('e_mean', 'z_elb_mean', 'e_mean_tcp_pose'):
         assert b[key] == pytest.approx(a[key], rel=2e-2), key
     assert b['duration'] == pytest.approx(a['duration'], abs=3 * DT_NS * 1e-9)
+    assert b['recorder_lag_p50'] > 0.0      # receive times of the recorder, stamps kept
     for key in ('limit_violations', 'command_limit_violations', 'qd_meas_violations',
                 'q_meas_violations', 'completed', 'segments', 'joint_states', 'commands'):
         assert b[key] == a[key], key

@@ -20,6 +20,11 @@ command received before it, both as stamped by the recorder on receipt):
   (``e_max``, ``e_mean``); the same from the sim's TCP pose (100 Hz) as a cross-check
   (``e_max_tcp_pose``, ``e_mean_tcp_pose``);
 * ``s_mean``, ``z_elb_mean`` (elbow height of the measured q [m]), ``duration`` [s];
+* time: the joint states' and TCP poses' header stamps (the sim's clock). Commands and the
+  scaling carry no stamp: they are paired with the states by the recorder's receive times,
+  which lag their publication when the recorder falls behind (``recorder_lag_p50/max``,
+  receive time - stamp of the joint states [s], tells how much); the commands and the states
+  wait in the same recorder, so the pairing holds while the lags are alike;
 * ``limit_violations`` (ticks of the segment where the reference or the measured q leaves
   its bounds by more than ``LIMIT_TOL``), plus over the whole bag
   ``command_limit_violations`` (commands with q, qd or qdd out of bounds),
@@ -71,7 +76,7 @@ TABLE_ROWS = (('e_max', 'm'), ('e_mean', 'm'), ('e_max_tcp_pose', 'm'),
               ('command_limit_violations', ''), ('q_meas_violations', ''),
               ('qd_meas_violations', ''), ('t_solve_mean', 's'), ('t_solve_p99', 's'),
               ('t_solve_max', 's'), ('deadline_misses', ''), ('ticks', ''),
-              ('path_source', ''))
+              ('recorder_lag_p50', 's'), ('recorder_lag_max', 's'), ('path_source', ''))
 
 
 class Analysis(NamedTuple):
@@ -231,8 +236,9 @@ def analyze_bag(bag, path_spec: Optional[str] = None, t_tot: Optional[float] = N
         bag: bag directory.
         path_spec: ``X1``, ``X2`` or a path file (``file.yaml`` or ``file.yaml:name``); it
             overrides the recorded ``predictive_ik/path`` (which is used when None).
-        t_tot: nominal duration T_tot [s]; default: from the recorded path's stamps, the
-            path file, or the IK status.
+        t_tot: nominal duration T_tot [s]; default: the IK status's T_tot of the segment
+            (differs from the path's for a path resumed after a stop), else from the recorded
+            path's stamps or the path file.
         config: package configuration (limits, kinematics); ``load_config()`` when None.
 
     Raises:
@@ -245,6 +251,7 @@ def analyze_bag(bag, path_spec: Optional[str] = None, t_tot: Optional[float] = N
 
     config = load_config() if config is None else config
     robot = config.robot
+    t_tot_arg = t_tot
     topics = find_topics(bag)
     streams = _read_streams(bag, topics)
     js = joint_state_arrays(streams['joint_states'], robot.joints)
@@ -278,6 +285,12 @@ def analyze_bag(bag, path_spec: Optional[str] = None, t_tot: Optional[float] = N
     lo_ns = int(cmd.t_ns[seg.start])
     hi_ns = int(cmd.t_ns[seg.stop]) if seg.stop < sigma.size else int(max(
         cmd.t_ns[-1], js.t_ns[-1]))
+    # a path resumed after a stop runs its remaining part with its own T_tot (the status's)
+    path_t_tot = float(t_tot)
+    seg_totals = [_float(r, 't_tot') for r in status
+                  if r.get('state') == 'tracking' and lo_ns <= r['t_ns'] <= hi_ns]
+    if t_tot_arg is None and seg_totals and seg_totals[-1] > 0.0:
+        t_tot = seg_totals[-1]
     jsel = np.flatnonzero((js.t_ns >= lo_ns) & (js.t_ns <= hi_ns))
     if jsel.size == 0:
         raise InputError('no joint state was recorded during the motion')
@@ -292,7 +305,9 @@ def analyze_bag(bag, path_spec: Optional[str] = None, t_tot: Optional[float] = N
         s = sc.data[ks]
     else:
         s = np.full(jsel.size, np.nan)
-    log = {'t': (js.t_ns[jsel] - lo_ns) / NS_PER_S, 'q': cmd.positions[c],
+    # time axis: the sim's header stamps (exact); receive times only when there are none
+    js_time = js.stamp if np.all(js.stamp > 0.0) else js.t_ns / NS_PER_S
+    log = {'t': js_time[jsel] - js_time[jsel[0]], 'q': cmd.positions[c],
            'qd': np.nan_to_num(cmd.velocities[c]), 'qdd': np.nan_to_num(cmd.accelerations[c]),
            's': s, 'sigma': sigma[c], 'tcp': tcp, 'elbow_z': elbow_z,
            'solve_time': np.zeros(jsel.size), 'q_meas': q_meas,
@@ -303,13 +318,16 @@ def analyze_bag(bag, path_spec: Optional[str] = None, t_tot: Optional[float] = N
     metrics.update(_status_timing(status, lo_ns, hi_ns))
     from predictive_ik.evaluation import motion_window
     win = motion_window(log['sigma'], t_tot)
-    t_win = js.t_ns[jsel][win]
+    stamp_win = js.stamp[jsel][win]
+    lag = (js.t_ns / NS_PER_S - js.stamp) if np.all(js.stamp > 0.0) else np.zeros(1)
 
     tcp_seg = None
     metrics['e_max_tcp_pose'] = metrics['e_mean_tcp_pose'] = None
     if tp is not None:
-        inside = (tp.t_ns >= t_win[0]) & (tp.t_ns <= t_win[-1])
-        tcp_seg = tp.position[(tp.t_ns >= lo_ns) & (tp.t_ns <= hi_ns)]
+        # by header stamp: the same clock as the joint states' (receive times lag unequally)
+        inside = (tp.stamp >= stamp_win[0]) & (tp.stamp <= stamp_win[-1])
+        seg_stamps = js.stamp[jsel]
+        tcp_seg = tp.position[(tp.stamp >= seg_stamps[0]) & (tp.stamp <= seg_stamps[-1])]
         if inside.any():
             e_tp = distance_to_path(path, tp.position[inside])
             metrics['e_max_tcp_pose'] = float(np.max(e_tp))
@@ -322,10 +340,11 @@ def analyze_bag(bag, path_spec: Optional[str] = None, t_tot: Optional[float] = N
         js.position, robot.q_max, robot.q_min)))
     metrics['qd_meas_violations'] = int(np.count_nonzero(_out_of_bounds(
         js.velocity, robot.qd_max)))
-    metrics.update(t_tot=float(t_tot), path_source=source, bag=str(bag),
+    metrics.update(t_tot=float(t_tot), path_t_tot=path_t_tot, path_source=source, bag=str(bag),
                    motion_start=lo_ns / NS_PER_S, motion_ticks=int(np.count_nonzero(win)),
                    joint_states=int(js.t_ns.size), commands=int(cmd.t_ns.size),
-                   segments=len(segments(sigma)))
+                   segments=len(segments(sigma)),
+                   recorder_lag_p50=float(np.median(lag)), recorder_lag_max=float(np.max(lag)))
     if sc is not None:
         keep = (sc.t_ns >= lo_ns) & (sc.t_ns <= hi_ns)
         s_t, s_v = (sc.t_ns[keep] - lo_ns) / NS_PER_S, sc.data[keep]

@@ -1,0 +1,304 @@
+#!/usr/bin/env python3
+"""Real-time benchmark of the ROS pipeline: sim_node + ik_node as two processes, X1 at 2 s.
+
+Usage (from the repository root)::
+
+    source scripts/env.sh
+    .venv/bin/python scripts/benchmark_realtime.py [--duration 30] [--t-tot 2] [--no-stamped]
+
+``sim_node`` (real-time paced) and ``ik_node`` run as child processes; this process is the
+probe (a third process). It sends X1 (``send_path``'s sampling, TRANSIENT_LOCAL) and sends it
+again, with fresh stamps, whenever the IK node's status says ``done`` or ``idle``, so that the
+robot moves during the whole window. Over ``--duration`` seconds it records the arrival times
+(system clock, ``time.time_ns()`` in the subscription callbacks, raw CDR: no deserialisation)
+of ``predictive_ik/joint_command`` and ``joint_states``, and, with the stamped option (default),
+of ``predictive_ik/joint_trajectory``, which the IK node publishes in the same tick as the
+command with the tick's start time in its header (parameter ``publish_joint_trajectory``).
+
+Figures printed:
+
+* command rate [Hz] = (N - 1) / (last - first arrival); intervals p50 / p99 / max [ms];
+  **on time** = share of intervals <= 1.5 T = 1.5 ms (the IK node's own ``late`` test,
+  ``LATE_PERIOD_FACTOR``; goal >= 99.9 %); missing ticks = window / T - intervals;
+* the same for the IK node's tick stamps (its timer as seen at the source, without the
+  probe's own scheduling jitter) and for the joint states (the sim's pacing);
+* end-to-end latency JointState -> command, two methods:
+  (a) arrival order: for every JointState arriving at the probe, the next command arriving
+      after it: ``a_cmd - a_js`` (both at the probe, same clock; transport legs partly cancel);
+  (b) stamps: for every JointState (header stamp = the sim's publication time ``s_js``), the
+      first IK tick that started after the state reached the probe (a proxy of its arrival at
+      the IK node), ``a_cmd(tick) - s_js``: sim -> IK transport + wait for the tick + step +
+      IK -> probe transport.
+  The IK node does not echo the state it used, so both are estimates of the loop delay;
+* the IK node's own counters from its last status (late periods, slow steps, step times).
+"""
+import argparse
+import os
+from pathlib import Path
+import struct
+import sys
+import time
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+#: Control period T [s] and the on-time threshold (ik_node.LATE_PERIOD_FACTOR * T).
+PERIOD = 1e-3
+LATE_FACTOR = 1.5
+#: Goal of the on-time share [%].
+ON_TIME_GOAL = 99.9
+#: Waits [s]: discovery + first joint states, the first path accepted, process exits.
+DISCOVERY_TIMEOUT = 30.0
+START_TIMEOUT = 20.0
+#: A path is sent again at most this often [s] (the IK node needs ~0.3 s to prepare one).
+RESEND_MIN_INTERVAL = 1.0
+#: States of the IK node in which a new path is sent.
+RESEND_STATES = ('done', 'idle')
+#: Offset of the header stamp in a CDR message with a Header first: 4-byte encapsulation.
+STAMP = struct.Struct('<iI')
+STAMP_OFFSET = 4
+NS_PER_S = 1_000_000_000
+PERCENTILES = (50.0, 99.0)
+
+
+def stamp_ns(raw: bytes) -> int:
+    """Header stamp [ns] of a raw CDR message whose first field is a std_msgs/Header."""
+    sec, nsec = STAMP.unpack_from(raw, STAMP_OFFSET)
+    return sec * NS_PER_S + nsec
+
+
+def interval_stats(arrivals_ns: np.ndarray, period: float = PERIOD) -> dict:
+    """Rate [Hz], intervals p50/p99/max [s], on-time share [%] and missing ticks."""
+    t = np.asarray(arrivals_ns, dtype=np.int64)
+    if t.size < 2:
+        return {'n': int(t.size)}
+    dt = np.diff(t) / NS_PER_S
+    span = (t[-1] - t[0]) / NS_PER_S
+    return {'n': int(t.size), 'rate': (t.size - 1) / span, 'p50': float(np.percentile(dt, 50)),
+            'p99': float(np.percentile(dt, 99)), 'max': float(dt.max()),
+            'on_time': 100.0 * float(np.mean(dt <= LATE_FACTOR * period)),
+            'late': int(np.count_nonzero(dt > LATE_FACTOR * period)),
+            'missing': int(round(span / period)) - dt.size}
+
+
+def latency_arrival_order(js_arr: np.ndarray, cmd_arr: np.ndarray) -> np.ndarray:
+    """(a): for each state arrival, the next command arrival minus it [s]."""
+    k = np.searchsorted(cmd_arr, js_arr, side='right')
+    ok = k < cmd_arr.size
+    return (cmd_arr[k[ok]] - js_arr[ok]) / NS_PER_S
+
+
+def latency_stamped(js_stamp: np.ndarray, js_arr: np.ndarray, tick_stamp: np.ndarray,
+                    tick_arr: np.ndarray) -> np.ndarray:
+    """(b): for each state, arrival of the first tick started after its arrival, minus its
+    stamp [s] (ticks sorted by stamp)."""
+    order = np.argsort(tick_stamp, kind='stable')
+    ts, ta = tick_stamp[order], tick_arr[order]
+    k = np.searchsorted(ts, js_arr, side='left')
+    ok = k < ts.size
+    return (ta[k[ok]] - js_stamp[ok]) / NS_PER_S
+
+
+def _ms(x) -> str:
+    return f'{x * 1e3:7.3f}'
+
+
+def print_intervals(label: str, st: dict) -> None:
+    """One line of interval figures."""
+    if 'rate' not in st:
+        print(f'{label:<34} {st["n"]} messages: too few')
+        return
+    print(f'{label:<34} n {st["n"]:6d}  rate {st["rate"]:7.1f} Hz  interval p50 {_ms(st["p50"])}'
+          f'  p99 {_ms(st["p99"])}  max {_ms(st["max"])} ms  on time {st["on_time"]:7.3f} %'
+          f'  (late {st["late"]}, missing ticks {st["missing"]})')
+
+
+def print_latency(label: str, lat: np.ndarray) -> None:
+    """One line of latency figures [ms]."""
+    if lat.size == 0:
+        print(f'{label:<34} no samples')
+        return
+    p50, p99 = np.percentile(lat, PERCENTILES)
+    print(f'{label:<34} n {lat.size:6d}  p50 {_ms(p50)}  p99 {_ms(p99)}  max {_ms(lat.max())}'
+          f'  mean {_ms(lat.mean())} ms')
+
+
+def main(argv=None) -> int:
+    """Run the benchmark (module doc); 0 when the window was measured."""
+    p = argparse.ArgumentParser(description=__doc__.split('\n')[0])
+    p.add_argument('--duration', type=float, default=30.0, help='measurement window [s]')
+    p.add_argument('--path', default='X1', help='path sent (X1, X2 or a path file)')
+    p.add_argument('--t-tot', type=float, default=2.0, help='its nominal duration [s]')
+    p.add_argument('--no-stamped', action='store_true',
+                   help='do not enable the stamped predictive_ik/joint_trajectory')
+    p.add_argument('--relaxed', action='store_true',
+                   help='ik_node state_timeout 0.2 s, drift_tolerance 0.3 rad (as the demo)')
+    p.add_argument('--log-dir', default=None, help='node logs (default: a temporary folder)')
+    args = p.parse_args(argv)
+
+    from predictive_ik.demo import (DEMO_DRIFT_TOLERANCE, DEMO_STATE_TIMEOUT, executable,
+                                    NodeProcess, ros_environment, wait_for)
+    import tempfile
+    log_dir = Path(args.log_dir or tempfile.mkdtemp(prefix='pik_benchmark_'))
+    log_dir.mkdir(parents=True, exist_ok=True)
+    env = ros_environment(log_dir=log_dir / 'ros_log')
+    os.environ.update({k: env[k] for k in ('ROS_AUTOMATIC_DISCOVERY_RANGE', 'ROS_DOMAIN_ID',
+                                           'RMW_IMPLEMENTATION', 'ROS_LOG_DIR',
+                                           'FASTRTPS_DEFAULT_PROFILES_FILE',
+                                           'FASTDDS_DEFAULT_PROFILES_FILE')})
+    import rclpy
+    from diagnostic_msgs.msg import DiagnosticArray
+    from nav_msgs.msg import Path as PathMsg
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+    from sensor_msgs.msg import JointState
+    from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+    from predictive_ik.ros.runner import qos_profile
+    from predictive_ik.ros.send_path import path_message, resolve_path, sample_path
+
+    ik_args = [executable('ik_node'), '--ros-args']
+    if not args.no_stamped:
+        ik_args += ['-p', 'publish_joint_trajectory:=true']
+    if args.relaxed:
+        ik_args += ['-p', f'state_timeout:={DEMO_STATE_TIMEOUT}',
+                    '-p', f'drift_tolerance:={DEMO_DRIFT_TOLERANCE}']
+    print(f'benchmark: sim_node + ik_node ({" ".join(ik_args[1:]) or "defaults"}), probe here; '
+          f'ROS_DOMAIN_ID {env["ROS_DOMAIN_ID"]}, cpus {os.cpu_count()}, load '
+          f'{os.getloadavg()[0]:.2f}; logs in {log_dir}', flush=True)
+    procs = [NodeProcess('sim_node', [executable('sim_node')], env, log_dir),
+             NodeProcess('ik_node', ik_args, env, log_dir)]
+    geometric, t_tot = resolve_path(args.path, None, args.t_tot)
+    sampled = sample_path(geometric, t_tot)
+
+    rclpy.init()
+    node = Node('realtime_probe')
+    rec = {'js': [], 'js_stamp': [], 'cmd': [], 'tick': [], 'tick_stamp': []}
+    recording = [False]
+    status = {'state': None, 'values': {}}
+
+    def on_js(raw, r=rec):
+        t = time.time_ns()
+        if recording[0]:
+            r['js'].append(t)
+            r['js_stamp'].append(stamp_ns(raw))
+
+    def on_cmd(raw, r=rec):
+        t = time.time_ns()
+        if recording[0]:
+            r['cmd'].append(t)
+
+    def on_tick(raw, r=rec):
+        t = time.time_ns()
+        if recording[0]:
+            r['tick'].append(t)
+            r['tick_stamp'].append(stamp_ns(raw))
+
+    def on_status(msg):
+        if msg.status:
+            values = {kv.key: kv.value for kv in msg.status[0].values}
+            status['state'] = values.get('state')
+            status['values'] = values
+
+    depth = 1000
+    subs = [node.create_subscription(JointState, 'joint_states', on_js, depth, raw=True),
+            node.create_subscription(JointTrajectoryPoint, 'predictive_ik/joint_command',
+                                     on_cmd, depth, raw=True),
+            node.create_subscription(DiagnosticArray, 'predictive_ik/status', on_status, 10)]
+    if not args.no_stamped:
+        subs.append(node.create_subscription(JointTrajectory, 'predictive_ik/joint_trajectory',
+                                             on_tick, depth, raw=True))
+    path_pub = node.create_publisher(PathMsg, 'predictive_ik/path',
+                                     qos_profile(1, transient_local=True))
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    sends = []
+
+    def spin_until(pred, timeout):
+        deadline = time.monotonic() + timeout
+        while not pred() and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.01)
+        return pred()
+
+    def send():
+        path_pub.publish(path_message(sampled, stamp_ns=node.get_clock().now().nanoseconds))
+        sends.append(time.monotonic())
+
+    code = 1
+    try:
+        t0 = time.monotonic()
+        if not spin_until(lambda: status['state'] is not None
+                          and path_pub.get_subscription_count() > 0, DISCOVERY_TIMEOUT):
+            print('discovery failed: no IK status within '
+                  f'{DISCOVERY_TIMEOUT:g} s', file=sys.stderr)
+            return 1
+        print(f'discovery after {time.monotonic() - t0:.1f} s; sending {args.path} '
+              f'(T_tot {t_tot:g} s, {len(sampled.t_ns)} poses)', flush=True)
+        send()
+        if not spin_until(lambda: status['state'] in ('approach', 'tracking'), START_TIMEOUT):
+            print(f'the IK node did not start the path (state {status["state"]})',
+                  file=sys.stderr)
+            return 1
+        counters0 = dict(status['values'])
+        recording[0] = True
+        t_start = time.monotonic()
+        t_wall0 = time.time_ns()
+        while time.monotonic() - t_start < args.duration:
+            executor.spin_once(timeout_sec=0.01)
+            if status['state'] in RESEND_STATES and time.monotonic() - sends[-1] \
+                    > RESEND_MIN_INTERVAL:
+                send()
+        recording[0] = False
+        t_wall1 = time.time_ns()
+        spin_until(lambda: False, 0.2)      # one more status
+        counters1 = dict(status['values'])
+        code = 0
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+        for proc in reversed(procs):
+            proc.stop()
+
+    window = (t_wall1 - t_wall0) / NS_PER_S
+    js, js_stamp = np.array(rec['js'], np.int64), np.array(rec['js_stamp'], np.int64)
+    cmd = np.array(rec['cmd'], np.int64)
+    tick, tick_stamp = np.array(rec['tick'], np.int64), np.array(rec['tick_stamp'], np.int64)
+    print(f'\nwindow {window:.1f} s, paths sent {len(sends)}, load average '
+          f'{os.getloadavg()[0]:.2f} (2 cores shared with other work)')
+    print(f'on time: interval <= {LATE_FACTOR:g} T = {LATE_FACTOR * PERIOD * 1e3:g} ms '
+          f'(goal >= {ON_TIME_GOAL} %)')
+    cmd_st = interval_stats(cmd)
+    print_intervals('joint_command arrivals (probe)', cmd_st)
+    if tick_stamp.size:
+        print_intervals('IK tick stamps (source)', interval_stats(np.sort(tick_stamp)))
+    print_intervals('joint_states arrivals (probe)', interval_stats(js))
+    print_intervals('joint_states stamps (sim)', interval_stats(np.sort(js_stamp)))
+    print_latency('latency (a) arrival order', latency_arrival_order(js, cmd))
+    if tick_stamp.size:
+        print_latency('latency (b) stamps', latency_stamped(js_stamp, js, tick_stamp, tick))
+        print_latency('IK tick start -> probe arrival', (tick - tick_stamp) / NS_PER_S)
+    print_latency('sim publish -> probe arrival', (js - js_stamp) / NS_PER_S)
+
+    def delta(key):
+        try:
+            return int(counters1[key]) - int(counters0.get(key, 0))
+        except (KeyError, ValueError):
+            return 'n/a'
+
+    print('ik_node status over the window: ticks {}, late periods {}, slow steps {}, '
+          'deadline misses {}, solver failures {}; step time max (whole run) {} s, '
+          'last window mean {} s, state {}'.format(
+              delta('ticks'), delta('late_periods'), delta('slow_steps'),
+              delta('deadline_misses'), delta('solver_failures'),
+              counters1.get('solve_time_max_total'), counters1.get('solve_time_mean'),
+              counters1.get('state')))
+    verdict = cmd_st.get('on_time', 0.0) >= ON_TIME_GOAL
+    print(f'goal on time >= {ON_TIME_GOAL} % (commands at the probe): '
+          f'{"met" if verdict else "NOT met"}')
+    return code
+
+
+if __name__ == '__main__':
+    sys.exit(main())
