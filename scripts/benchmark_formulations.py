@@ -447,25 +447,27 @@ def run_backend(name, backend, data, load, snaps, nx, update_a: bool,
     return Timing(name, times, iters, ok, xs, statuses)
 
 
-def time_assembly(ctl, form: SparseForm, snaps) -> tuple:
+def time_assembly(ctl, form: SparseForm, snaps, passes: int = 1) -> tuple:
     """Mean time [s] of forming the cost of (21) from the residual rows: the core's
-    ``set_weighted_cost`` (dense R' W R, condensed) against ``SparseForm.assemble``."""
+    ``set_weighted_cost`` (dense R' W R, condensed) against ``SparseForm.assemble``; a
+    snapshot's time is its least over ``passes``."""
     qp = ctl.qp
     keep = qp.R.copy(), qp.b.copy(), qp.data.P.copy(), qp.data.q.copy()
     out = []
     for form_name in ('condensed', 'sparse'):
-        total = 0.0
-        for s in snaps:
-            if form_name == 'condensed':
-                qp.R[:], qp.b[:] = s.R, s.b
-                t0 = time.perf_counter()
-                qp.set_weighted_cost(ctl.weights)
-            else:
-                form.map_residuals(s)
-                t0 = time.perf_counter()
-                form.assemble(s.w)
-            total += time.perf_counter() - t0
-        out.append(total / len(snaps))
+        best = np.full(len(snaps), np.inf)
+        for _ in range(passes):
+            for k, s in enumerate(snaps):
+                if form_name == 'condensed':
+                    qp.R[:], qp.b[:] = s.R, s.b
+                    t0 = time.perf_counter()
+                    qp.set_weighted_cost(ctl.weights)
+                else:
+                    form.map_residuals(s)
+                    t0 = time.perf_counter()
+                    form.assemble(s.w)
+                best[k] = min(best[k], time.perf_counter() - t0)
+        out.append(best.mean())
     qp.R[:], qp.b[:], qp.data.P[:], qp.data.q[:] = keep
     return tuple(out)
 
@@ -521,6 +523,11 @@ def main(argv=None) -> int:
     print(f'{"sparse":10s} {sizes(sp_osqp.data, n_eq)}')
     print(f'{"sparse+rho":10s} {sizes(sp_daqp.data, n_eq)}   (DAQP: + rho A_eq\'A_eq in P)')
 
+    plain = SparseForm(qp)
+    plain.load(snaps[0])
+    res = DaqpBackend(plain.data, bench).solve(np.zeros(plain.ny), update_a=True)
+    print(f'sparse DAQP without the rho term (P singular in X_q): {res.status}, ok {res.ok}')
+
     def cond_load(s):
         load_condensed(cd, s)
     cases = [('condensed DAQP', DaqpBackend, cd, cond_load, False),
@@ -555,7 +562,7 @@ def main(argv=None) -> int:
               f'{gap:9.1e} {kkt:3d}/{good.sum():3d} {viol:8.1e}')
     for run in runs:
         print(f'  {run.name}: ' + ', '.join(f'{k} x{v}' for k, v in run.statuses.items()))
-    t_c, t_s = time_assembly(ctl, sp_osqp, snaps)
+    t_c, t_s = time_assembly(ctl, sp_osqp, snaps, args.passes)
     print(f'\nforming P, q of (21) from the residual rows: condensed (set_weighted_cost) '
           f'{1e6 * t_c:.1f} us, sparse (assemble, by blocks) {1e6 * t_s:.1f} us')
     print('(du1 [rad/s^2], ds [-]; cost gap = (f - f*) / (1 + |f*|) of the condensed cost; '
