@@ -9,15 +9,18 @@ collector is off during the timed loop, as in the closed-loop runner and the ROS
 """
 import argparse
 import gc
+import os
 import time
 
-import numpy as np
+os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')   # before numpy: see scripts/env.sh
 
-from predictive_ik import load_config
-from predictive_ik.core import make_controller
-from predictive_ik.paths import path_x1, Trajectory
-from predictive_ik.robot.kinematics import default_kinematics
-from predictive_ik.robot.static_ik import static_ik
+import numpy as np  # noqa: E402
+
+from predictive_ik import load_config  # noqa: E402
+from predictive_ik.core import make_controller  # noqa: E402
+from predictive_ik.paths import path_x1, Trajectory  # noqa: E402
+from predictive_ik.robot.kinematics import default_kinematics  # noqa: E402
+from predictive_ik.robot.static_ik import static_ik  # noqa: E402
 
 DEFAULT_CASES = ('local-weighted-daqp', 'p3-weighted-daqp', 'p5-weighted-daqp',
                  'local-hierarchical-daqp', 'p3-hierarchical-daqp', 'p5-hierarchical-daqp',

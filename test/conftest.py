@@ -12,3 +12,4 @@ os.environ['RMW_IMPLEMENTATION'] = 'rmw_fastrtps_cpp'
 os.environ.setdefault('ROS_DOMAIN_ID', str(100 + os.getpid() % 100))
 os.environ['ROS_LOG_DIR'] = tempfile.mkdtemp(prefix='predictive_ik_test_roslog_')
 os.environ.setdefault('MUJOCO_GL', 'egl')
+os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')   # see scripts/env.sh

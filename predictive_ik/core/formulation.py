@@ -11,9 +11,10 @@ constant viability slopes), so only their bounds change from tick to tick; the h
 (20) appends lock rows ``A_j x in A_j x_j* +- tol`` for the earlier levels.
 
 The condensed form was kept over the sparse state-space form (states as variables with equality
-dynamics): for p = 3 it has 30 variables and ~140 rows against ~84 variables and ~200 rows, and the
-dense P of 30 variables factorises faster than the larger sparse KKT system (measured in
-scripts/benchmark_formulations.py).
+dynamics), measured by scripts/benchmark_formulations.py on X1 (T_tot 1 s, p = 3, 500 ticks):
+30 variables / 111 rows against 84 / 165; DAQP solves the condensed QP in 85 us mean against
+321 us sparse, with the same optimum (u_1 within 3e-8 rad/s^2); OSQP takes 456 us condensed and
+12.7 ms sparse (253 of 500 solves not converged).
 """
 import numpy as np
 
