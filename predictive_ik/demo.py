@@ -188,12 +188,21 @@ def executable(name: str) -> str:
 class NodeProcess:
     """A node executable run as a child process, its output (stdout + stderr) in a log file."""
 
-    def __init__(self, name: str, argv: Sequence[str], env: Dict[str, str], log_dir):
+    def __init__(self, name: str, argv: Sequence[str], env: Dict[str, str], log_dir,
+                 nice: int = 0):
+        """Args:
+            name: label (and log file ``<log_dir>/<name>.log``).
+            argv: command line.
+            env: its environment (:func:`ros_environment`).
+            log_dir: folder of the log.
+            nice: niceness increment of the child (< 0 needs privileges; ignored if refused).
+        """
         self.name = name
         self.log_path = Path(log_dir) / f'{name}.log'
         self._log = open(self.log_path, 'w', encoding='utf-8')
         self.proc = subprocess.Popen(list(argv), stdout=self._log, stderr=subprocess.STDOUT,
-                                     env=env, start_new_session=True)
+                                     env=env, start_new_session=True,
+                                     preexec_fn=(lambda: _renice(nice)) if nice else None)
 
     def text(self) -> str:
         """The log so far."""
@@ -217,6 +226,13 @@ class NodeProcess:
                 print(f'  {self.name} did not exit on {sig.name}', file=sys.stderr)
         self._log.close()
         return self.proc.poll()
+
+
+def _renice(increment: int) -> None:
+    try:
+        os.nice(increment)
+    except OSError:
+        pass
 
 
 def wait_for(predicate, timeout: float, period: float = POLL_PERIOD) -> bool:
@@ -250,7 +266,7 @@ def run_outcome(text: str) -> Optional[str]:
 
 def ros_pipeline(out_dir, path: str = ROS_PATH, t_tot: float = ROS_T_TOT,
                  timeout: float = ROS_TIMEOUT, state_timeout: float = DEMO_STATE_TIMEOUT,
-                 drift_tolerance: float = DEMO_DRIFT_TOLERANCE) -> dict:
+                 drift_tolerance: float = DEMO_DRIFT_TOLERANCE, nice: int = 0) -> dict:
     """Run sim_node, ik_node, record and send_path as processes, then analyze the bag.
 
     Args:
@@ -259,6 +275,8 @@ def ros_pipeline(out_dir, path: str = ROS_PATH, t_tot: float = ROS_T_TOT,
         t_tot: nominal duration T_tot [s].
         timeout: longest wait for the IK node's end of the path [s].
         state_timeout, drift_tolerance: IK node parameters [s], [rad] (module doc).
+        nice: niceness increment of sim_node and ik_node (e.g. -5 to favour them over
+            other work on the machine; needs privileges).
 
     Returns:
         ``{'outcome', 'bag', 'metrics', 'files', 'logs', 'exit_codes', 'ik_warnings',
@@ -275,10 +293,10 @@ def ros_pipeline(out_dir, path: str = ROS_PATH, t_tot: float = ROS_T_TOT,
     procs: List[NodeProcess] = []
     outcome = 'not started'
     try:
-        procs.append(NodeProcess('sim_node', [executable('sim_node')], env, out))
+        procs.append(NodeProcess('sim_node', [executable('sim_node')], env, out, nice))
         procs.append(NodeProcess('ik_node', [
             executable('ik_node'), '--ros-args', '-p', f'state_timeout:={state_timeout}',
-            '-p', f'drift_tolerance:={drift_tolerance}'], env, out))
+            '-p', f'drift_tolerance:={drift_tolerance}'], env, out, nice))
         recorder = NodeProcess('record', [executable('record'), '-o', str(bag)], env, out)
         procs.append(recorder)
         ik = procs[1]
@@ -355,6 +373,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help='ik_node state_timeout [s] (relaxed: shared 2-core machine)')
     p.add_argument('--drift-tolerance', type=float, default=DEMO_DRIFT_TOLERANCE,
                    metavar='RAD', help='ik_node drift_tolerance [rad]')
+    p.add_argument('--nice', type=int, default=0,
+                   help='niceness increment of sim_node and ik_node (< 0 needs privileges)')
     return p
 
 
@@ -383,7 +403,7 @@ def main(argv=None) -> int:
         print('== 3. ROS pipeline: sim_node + ik_node + record, send_path '
               f'{args.ros_path} --t-tot {args.ros_t_tot:g}, analyze', flush=True)
         result = ros_pipeline(out / 'ros', args.ros_path, args.ros_t_tot, args.ros_timeout,
-                              args.state_timeout, args.drift_tolerance)
+                              args.state_timeout, args.drift_tolerance, args.nice)
         _print_ros(result)
         demo['ros'] = result
         status |= result['outcome'] != 'done' or result['metrics'] is None

@@ -135,11 +135,13 @@ def main(argv=None) -> int:
                    help='do not enable the stamped predictive_ik/joint_trajectory')
     p.add_argument('--relaxed', action='store_true',
                    help='ik_node state_timeout 0.2 s, drift_tolerance 0.3 rad (as the demo)')
+    p.add_argument('--nice', type=int, default=0,
+                   help='niceness increment of sim_node, ik_node and the probe (< 0: root)')
     p.add_argument('--log-dir', default=None, help='node logs (default: a temporary folder)')
     args = p.parse_args(argv)
 
     from predictive_ik.demo import (DEMO_DRIFT_TOLERANCE, DEMO_STATE_TIMEOUT, executable,
-                                    NodeProcess, ros_environment, wait_for)
+                                    NodeProcess, ros_environment)
     import tempfile
     log_dir = Path(args.log_dir or tempfile.mkdtemp(prefix='pik_benchmark_'))
     log_dir.mkdir(parents=True, exist_ok=True)
@@ -167,9 +169,14 @@ def main(argv=None) -> int:
                     '-p', f'drift_tolerance:={DEMO_DRIFT_TOLERANCE}']
     print(f'benchmark: sim_node + ik_node ({" ".join(ik_args[1:]) or "defaults"}), probe here; '
           f'ROS_DOMAIN_ID {env["ROS_DOMAIN_ID"]}, cpus {os.cpu_count()}, load '
-          f'{os.getloadavg()[0]:.2f}; logs in {log_dir}', flush=True)
-    procs = [NodeProcess('sim_node', [executable('sim_node')], env, log_dir),
-             NodeProcess('ik_node', ik_args, env, log_dir)]
+          f'{os.getloadavg()[0]:.2f}, nice {args.nice}; logs in {log_dir}', flush=True)
+    procs = [NodeProcess('sim_node', [executable('sim_node')], env, log_dir, args.nice),
+             NodeProcess('ik_node', ik_args, env, log_dir, args.nice)]
+    if args.nice:
+        try:
+            os.nice(args.nice)
+        except OSError:
+            print(f'--nice {args.nice} refused for the probe', file=sys.stderr)
     geometric, t_tot = resolve_path(args.path, None, args.t_tot)
     sampled = sample_path(geometric, t_tot)
 

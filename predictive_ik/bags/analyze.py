@@ -245,7 +245,7 @@ def analyze_bag(bag, path_spec: Optional[str] = None, t_tot: Optional[float] = N
         InputError: missing streams, no path, no T_tot, or no motion in the bag.
     """
     from predictive_ik.config import load_config
-    from predictive_ik.evaluation import compute_metrics
+    from predictive_ik.evaluation import compute_metrics, motion_window
     from predictive_ik.paths import distance_to_path
     from predictive_ik.robot.kinematics import default_kinematics
 
@@ -316,7 +316,6 @@ def analyze_bag(bag, path_spec: Optional[str] = None, t_tot: Optional[float] = N
     upper = np.stack([robot.q_max, robot.qd_max, robot.qdd_max])
     metrics = compute_metrics(log, path, t_tot, lower, upper, config.ik.period)
     metrics.update(_status_timing(status, lo_ns, hi_ns))
-    from predictive_ik.evaluation import motion_window
     win = motion_window(log['sigma'], t_tot)
     stamp_win = js.stamp[jsel][win]
     lag = (js.t_ns / NS_PER_S - js.stamp) if np.all(js.stamp > 0.0) else np.zeros(1)
