@@ -294,6 +294,9 @@ def main(argv=None) -> int:
         except (KeyError, ValueError):
             return 'n/a'
 
+    ticks = delta('ticks')
+    if isinstance(ticks, int):
+        print(f'ik_node own tick rate (status counter / window): {ticks / window:.1f} Hz')
     print('ik_node status over the window: ticks {}, late periods {}, slow steps {}, '
           'deadline misses {}, solver failures {}; step time max (whole run) {} s, '
           'last window mean {} s, state {}'.format(
