@@ -24,12 +24,13 @@ predictive_ik:
       formulation: weighted       # weighted (21): one QP a tick | hierarchical (20): 4 QPs a tick
       weights: [1.0e6, 1.0e3, 10.0]   # lambda_1..3 of (21)
       clik_gain: 200.0            # K = k I of (19) [1/s]
+      clik_scaled: false          # true: K e_c inside X' and scaled by s as (19); false: unscaled
       task_dim: 3                 # m: 3 position, 6 pose
       secondary_task: elbow_height  # elbow_height | joint_range | minimum_norm | none
       viability_rho: 1.0          # |rho| = viability_rho * |Qdd| in (23)-(24)
       hierarchy_tolerance: 0.0    # how far a later level may move an earlier level's residual
       smoothing: 1.0              # weight of the move-determining level w4 in (21) (core/formulation.py)
-      preview: nominal            # x'(sigma0 + tau_i) as (19) (nominal) | sigma0 + cumsum(s dtau) (scaled)
+      preview: nominal            # x'(sigma0 + tau_i) as (19) (nominal) | x'(sigma0 + s tau_i) (scaled)
       stop_time: 0.3              # s ramps from its value to 0 in this time on a stop request [s]
     solver:
       backend: daqp               # daqp | osqp (see README: OSQP misses the applied-move accuracy)

@@ -116,6 +116,7 @@ class IKConfig:
     smoothing: float = 1e-4
     stop_time: float = 0.3
     preview: str = 'nominal'
+    clik_scaled: bool = False
 
     def __post_init__(self):
         _choice('ik.preview', self.preview, ('nominal', 'scaled'))

@@ -75,7 +75,13 @@ def test_rows_match_brute_force_prediction(order):
         np.testing.assert_allclose(qp.data.u[rows].reshape(qp.p, N),
                                    LIMITS.upper[d] - BOUND_MARGIN - free, atol=1e-12)
     qd = states[:, :, 1] if order >= 2 else u                # velocity at tau_i^-
-    resid = np.einsum('iab,ib->ia', J, qd) - s[:, None] * (v + ec)
+    resid = np.einsum('iab,ib->ia', J, qd) - s[:, None] * v - ec     # K e_c unscaled
+    if order == 2:                     # (19) as printed: K e_c inside X', scaled by s
+        scaled = PredictiveQP(qp.h, LIMITS, 3, 'elbow_height', False, clik_scaled=True)
+        scaled.update(z, J, v, ec, Je, rate, u_prev)
+        np.testing.assert_allclose(
+            (scaled.A1 @ x - scaled.b1).reshape(qp.p, 3),
+            np.einsum('iab,ib->ia', J, qd) - s[:, None] * (v + ec), atol=1e-10)
     np.testing.assert_allclose((qp.A1 @ x - qp.b1).reshape(qp.p, 3), resid, atol=1e-10)
     np.testing.assert_allclose(qp.A3 @ x - qp.b3, np.einsum('ib,ib->i', Je, qd) - rate,
                                atol=1e-10)

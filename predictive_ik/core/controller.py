@@ -29,6 +29,8 @@ LIMIT_SLACK = 1e-7
 #: of the move > 5 rad/s^2 in one tick, 944 reversed within 5 ticks; with the mean: 36 and 25).
 PREDICT_WITH_PLAN = True
 #: (the QP keeps BOUND_MARGIN = 1e-6 inside the limits, see core/formulation.py)
+#: Smallest rate used by the scaled preview, so that the preview never collapses onto sigma0.
+PREVIEW_MIN_S = 0.05
 #: Diagonal added to the singular Hessians of the earlier levels of (20) for DAQP; it picks one
 #: of the level's minimisers, whose residual the later levels then keep within the tolerance.
 LEVEL_REGULARISATION = 1e-9
@@ -85,7 +87,7 @@ class PredictiveIK:
         self.m = ik.task_dim
         self.hierarchical = ik.formulation == 'hierarchical'
         self.qp = PredictiveQP(self.horizon, self.limits, self.m, ik.secondary_task,
-                               self.hierarchical)
+                               self.hierarchical, clik_scaled=ik.clik_scaled)
         p, n, r = self.horizon.p, self.n, ik.order
         if getattr(kin, 'max_batch', p + 1) < p + 1:
             raise InputError(f'kinematics max_batch must be >= {p + 1}, got {kin.max_batch}')
@@ -296,9 +298,8 @@ class PredictiveIK:
         kin, m, p = self.kin, self.m, self.horizon.p
         sig = self._sig_all
         sig[0] = self.cmd.sigma
-        if self._scaled_preview:     # where the path will be: sigma0 + sum s_j dtau_j
-            np.multiply(self.x[self.qp.nu:], self._dtau, out=sig[1:])
-            np.cumsum(sig[1:], out=sig[1:])
+        if self._scaled_preview:     # where the path will be at the current rate: s tau_i
+            np.multiply(self.horizon.tau, max(self.cmd.s, PREVIEW_MIN_S), out=sig[1:])
             sig[1:] += sig[0]
         else:                        # (19): sigma0 + tau_i
             np.add(sig[0], self.horizon.tau, out=sig[1:])

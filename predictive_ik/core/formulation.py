@@ -54,7 +54,7 @@ class PredictiveQP:
     """
 
     def __init__(self, horizon: Horizon, limits: JointLimits, task_dim: int, secondary: str,
-                 hierarchical: bool):
+                 hierarchical: bool, clik_scaled: bool = False):
         h = horizon
         n, r, p, c, m = limits.n, h.order, h.p, h.c, task_dim
         self.h, self.limits = h, limits
@@ -63,6 +63,7 @@ class PredictiveQP:
         self.nv = self.nu + p
         self.secondary = secondary
         self.hierarchical = hierarchical
+        self.clik_scaled = clik_scaled
         eye = np.eye(n)
         # Scalar matrices of the derivative d at the instants (d = r is the held input).
         self.Ls = [h.Ls[d] for d in range(r)] + [np.zeros((p, r))]
@@ -285,10 +286,16 @@ class PredictiveQP:
             np.multiply(self._neg_qd_free, self._sqrt_vel, out=self._b4v)
         # w1 (18)-(19): rows J_i F1 u - (x'_i + K e_c) s_i, target -J_i L1 z0
         np.multiply(self.F1s[:, None, :, None], J[:, :, None, :], out=self._A1u)
-        np.add(v, e_c_gain, out=self._vel)
-        np.negative(self._vel.reshape(-1), out=self._neg_vel)
-        np.put(self.A1, self._A1s_flat, self._neg_vel)
-        np.einsum('iab,ib->ia', J, self._neg_qd_free, out=self._b1v)
+        if self.clik_scaled:            # (19): K e_c inside X', scaled by s_i
+            np.add(v, e_c_gain, out=self._vel)
+            np.negative(self._vel.reshape(-1), out=self._neg_vel)
+            np.put(self.A1, self._A1s_flat, self._neg_vel)
+            np.einsum('iab,ib->ia', J, self._neg_qd_free, out=self._b1v)
+        else:                           # J qd_i - s_i x'_i = K e_c: the correction acts at s = 0
+            np.negative(v.reshape(-1), out=self._neg_vel)
+            np.put(self.A1, self._A1s_flat, self._neg_vel)
+            np.einsum('iab,ib->ia', J, self._neg_qd_free, out=self._b1v)
+            self._b1v += e_c_gain
         # w3
         if self.secondary == 'elbow_height':
             np.multiply(self.F1s[:, :, None], Je_z[:, None, :], out=self._A3u)
