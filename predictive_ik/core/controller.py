@@ -125,6 +125,9 @@ class PredictiveIK:
         self._Jm = kin.J[1:p + 1, :self.m, :]      # views: the kinematics writes them in place
         self._Jez = kin.Je[1:p + 1, 2, :]
         self._elbow_rate = np.zeros(p)
+        self._xd_rows = self._xd_des[1:, None, :]
+        self._xd_cols = self._xd_des[1:, :, None]
+        self._rate_col = self._elbow_rate.reshape(-1, 1, 1)
         self._u = np.zeros(n)
         self._z_next = np.zeros((n, r))
         self._u_lo, self._u_hi = self.limits.lower[r], self.limits.upper[r]
@@ -312,7 +315,7 @@ class PredictiveIK:
         self._ec *= self.cfg.clik_gain
         if self.cfg.secondary_task == 'elbow_height':
             # |x'| = L |d eta / d sigma| for an arc-length path: the paper's elbow rate
-            np.einsum('ij,ij->i', self._xd_des[1:], self._xd_des[1:], out=self._elbow_rate)
+            np.matmul(self._xd_rows, self._xd_cols, out=self._rate_col)
             np.sqrt(self._elbow_rate, out=self._elbow_rate)
             self._elbow_rate *= self._inv_length
             # like x', the elbow rate is per nominal second: scale it by the planned s_i, so

@@ -171,6 +171,7 @@ class PredictiveQP:
         self._Atb = np.zeros(self.nv)
         self._negL1s = -self.L1s
         self._neg_qd_free = np.zeros((p, n))
+        self._neg_qd_col = self._neg_qd_free[:, :, None]
         self._affine_bounds()
 
     # ----------------------------------------------------------------- structure helpers
@@ -198,6 +199,8 @@ class PredictiveQP:
         if self.secondary == 'elbow_height':
             self._A3u = self.A3[:, :self.nu].reshape(p, c, n)
         self._b1v = self.b1.reshape(p, m)
+        self._b1c = self.b1.reshape(p, m, 1)
+        self._b3c = self.b3.reshape(-1, 1, 1)
         self._b4v = self.b4[self._vel_rows].reshape(p, n)
         self._sqrt_vel = np.sqrt(VELOCITY_SHARE)
         if self.secondary == 'joint_range':
@@ -290,25 +293,25 @@ class PredictiveQP:
             np.add(v, e_c_gain, out=self._vel)
             np.negative(self._vel.reshape(-1), out=self._neg_vel)
             np.put(self.A1, self._A1s_flat, self._neg_vel)
-            np.einsum('iab,ib->ia', J, self._neg_qd_free, out=self._b1v)
+            np.matmul(J, self._neg_qd_col, out=self._b1c)
         else:                           # J qd_i - s_i x'_i = K e_c: the correction acts at s = 0
             np.negative(v.reshape(-1), out=self._neg_vel)
             np.put(self.A1, self._A1s_flat, self._neg_vel)
-            np.einsum('iab,ib->ia', J, self._neg_qd_free, out=self._b1v)
+            np.matmul(J, self._neg_qd_col, out=self._b1c)
             self._b1v += e_c_gain
         # w3
         if self.secondary == 'elbow_height':
             np.multiply(self.F1s[:, :, None], Je_z[:, None, :], out=self._A3u)
-            np.einsum('ib,ib->i', Je_z, self._neg_qd_free, out=self.b3)
+            np.matmul(Je_z[:, None, :], self._neg_qd_col, out=self._b3c)
             self.b3 += elbow_rate
         elif self.secondary == 'joint_range':
             np.matmul(self.Ls[0], z0.T, out=self._free[0])
             np.subtract(self._mid, self._free[0], out=self._b3v)
         # bounds of (22) and (26): affine in z0, one product each for l and u
-        np.einsum('kidj,jd->kij', self._Gl, z0, out=self._l_aff)
-        self._l_aff += self._cl
-        np.einsum('kidj,jd->kij', self._Gu, z0, out=self._u_aff)
-        self._u_aff += self._cu
+        np.matmul(self._Gl_mat, z0.reshape(-1), out=self._l_flat)
+        self._l_flat += self._cl_flat
+        np.matmul(self._Gu_mat, z0.reshape(-1), out=self._u_flat)
+        self._u_flat += self._cu_flat
 
     def _bounds_direct(self, z0) -> None:
         """Bounds of (22) and (26) term by term (reference for the affine map)."""
@@ -355,6 +358,17 @@ class PredictiveQP:
                                                      neginf=0.0)
         self._l_aff[:] = self._cl
         self._u_aff[:] = self._cu
+        # as dense maps of z0.reshape(-1) (joint-major, (15)): row (k, i, j), column (j, d)
+        kk = self._Gl.shape[0]
+        self._Gl_mat = np.zeros((kk, p, n, n, r))
+        self._Gu_mat = np.zeros((kk, p, n, n, r))
+        jj = np.arange(n)
+        self._Gl_mat[:, :, jj, jj, :] = np.moveaxis(self._Gl, 3, 2)
+        self._Gu_mat[:, :, jj, jj, :] = np.moveaxis(self._Gu, 3, 2)
+        self._Gl_mat = self._Gl_mat.reshape(kk * p * n, n * r)
+        self._Gu_mat = self._Gu_mat.reshape(kk * p * n, n * r)
+        self._cl_flat, self._cu_flat = self._cl.reshape(-1), self._cu.reshape(-1)
+        self._l_flat, self._u_flat = self._l_aff.reshape(-1), self._u_aff.reshape(-1)
 
     def set_scaling_cap(self, s_max: float) -> None:
         """Upper bound of every s_i (1 normally; ramps to 0 for a stop along the path)."""
