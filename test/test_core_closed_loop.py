@@ -185,3 +185,13 @@ def test_hold_brakes_within_the_acceleration_bound(kin, q_x1):
     assert np.max(np.abs(ctl.z[:, 1])) < 1e-9
     bound = qd0 ** 2 / (2.0 * cfg.robot.qdd_max) + np.abs(qd0) * cfg.ik.period
     assert np.all(np.abs(ctl.z[:, 0] - q0) <= bound + 1e-9)
+
+
+@pytest.mark.parametrize('formulation', ['weighted', 'hierarchical'])
+def test_osqp_backend_runs_within_limits(kin, q_x1, formulation):
+    """OSQP stays selectable: inexact solutions are handled (no exception), limits hold."""
+    cfg = CFG.with_ik(formulation=formulation).with_solver(backend='osqp')
+    ctl = make_controller(kin, cfg.robot, cfg.ik, cfg.solver)
+    log = run_closed_loop(ctl, Trajectory(path_x1(), 1.0), q_x1, t_max=0.3)
+    assert_within_limits(log, cfg.robot)
+    assert ctl.stats.ticks == len(log.t)

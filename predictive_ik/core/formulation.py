@@ -415,10 +415,11 @@ class PredictiveQP:
 
     def lock(self, level: str, x: np.ndarray, tol: float) -> None:
         """Keep level's residual within tol of its value at x in the later levels."""
-        if level == 'scaling':
-            s = x[self.nu:self.nv]
+        if level == 'scaling':        # s in [s* - tol, s* + tol], kept inside [0, cap]
+            cap = self.data.u[self.nu:self.nv]
+            s = np.clip(x[self.nu:self.nv], 0.0, cap)
             self.data.l[self.nu:self.nv] = np.maximum(s - tol, 0.0)
-            self.data.u[self.nu:self.nv] = np.minimum(s + tol, self.data.u[self.nu:self.nv])
+            np.minimum(s + tol, cap, out=cap)
             return
         A, _ = self.level_terms(level)
         rows = self.lock_rows[level]

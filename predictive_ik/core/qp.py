@@ -108,16 +108,19 @@ class OsqpBackend:
     def solve(self, x_out: np.ndarray, update_a: bool = True) -> QPResult:
         """Solve with the current values of data; the solution is written into x_out."""
         t0 = time.perf_counter()
-        if self.solver is None:
-            self._setup()
-        else:
-            d = self.data
-            d.gather()
-            self._bounds()
-            if update_a:
-                self.solver.update(Px=d.Px, Ax=d.Ax, q=d.q, l=self._l, u=self._u)
+        try:
+            if self.solver is None:
+                self._setup()
             else:
-                self.solver.update(Px=d.Px, q=d.q, l=self._l, u=self._u)
+                d = self.data
+                d.gather()
+                self._bounds()
+                if update_a:
+                    self.solver.update(Px=d.Px, Ax=d.Ax, q=d.q, l=self._l, u=self._u)
+                else:
+                    self.solver.update(Px=d.Px, q=d.q, l=self._l, u=self._u)
+        except (self._osqp.OSQPException, ValueError) as exc:   # bad data: never crash
+            return QPResult(False, f'osqp error: {exc}', 0, time.perf_counter() - t0)
         res = self.solver.solve(raise_error=False)
         status = res.info.status_val
         ok = status in self._solved and res.x is not None and np.all(np.isfinite(res.x))
