@@ -161,3 +161,14 @@ def test_tables_markdown_sections():
         assert title in md
     assert 'SolverError: boom' in md
     assert '| 0.5 | n/a (1.17e-01)' in md
+
+
+def test_ik_overrides_are_parsed_and_validated():
+    from predictive_ik.errors import ConfigError, PredictiveIKError
+    from predictive_ik.evaluation.cli import parse_ik_overrides
+    assert parse_ik_overrides(['preview=scaled', 'clik_gain=100']) == (
+        ('preview', 'scaled'), ('clik_gain', 100))
+    with pytest.raises(ConfigError, match='ik.preview'):
+        parse_ik_overrides(['preview=sideways'])
+    with pytest.raises(PredictiveIKError, match='FIELD=VALUE'):
+        parse_ik_overrides(['no_such_field=1'])

@@ -10,6 +10,7 @@ Examples::
 Writes into ``--out``: results.json, runs/<id>.npz, table.md and the figures (PNG).
 """
 import argparse
+from dataclasses import fields, replace
 import json
 import os
 from pathlib import Path
@@ -17,6 +18,9 @@ import sys
 import time
 from typing import List, Optional, Sequence
 
+import yaml
+
+from predictive_ik.config import IKConfig
 from predictive_ik.errors import PredictiveIKError
 from predictive_ik.evaluation.experiment import (CLIK_FEEDBACK, DEFAULT_METHODS,
                                                  DEFAULT_SETTLE, ENDS, expand_specs,
@@ -63,6 +67,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help='override the per-path formulation (default: X1 hierarchical, '
                         'X2 weighted as the paper; path files may set it)')
     p.add_argument('--config', default=None, metavar='FILE', help='package config file')
+    p.add_argument('--ik', nargs='+', default=[], metavar='FIELD=VALUE',
+                   help='override ik config fields for every run, e.g. --ik preview=scaled')
     p.add_argument('--no-figures', action='store_true', help='skip the PNG figures')
     p.add_argument('--report-only', action='store_true',
                    help='no runs: tables and figures from DIR/results.json')
@@ -85,7 +91,22 @@ def _options(args) -> dict:
     return dict(path_file=os.path.abspath(args.path_file) if args.path_file else None,
                 t_max=args.t_max, settle=args.settle, clik_feedback=args.clik_feedback,
                 end=args.end, formulation=args.formulation,
-                config_file=os.path.abspath(args.config) if args.config else None)
+                config_file=os.path.abspath(args.config) if args.config else None,
+                ik_overrides=parse_ik_overrides(args.ik))
+
+
+def parse_ik_overrides(items) -> tuple:
+    """('field=value', ...) -> ((field, value), ...), values read as YAML scalars; checked."""
+    known = {f.name for f in fields(IKConfig)}
+    pairs = []
+    for item in items:
+        key, sep, text = item.partition('=')
+        if not sep or key not in known:
+            raise PredictiveIKError(f'--ik expects FIELD=VALUE with FIELD in {sorted(known)}, '
+                                    f'got {item!r}')
+        pairs.append((key, yaml.safe_load(text)))
+    replace(IKConfig(), **dict(pairs))          # validates the values now
+    return tuple(pairs)
 
 
 def table2_specs(args) -> List[RunSpec]:

@@ -112,6 +112,7 @@ class RunSpec:
         clik_feedback: 'reference' or 'measured' (mujoco only).
         end: 'task' (nominal time reached T_tot) or 'done' (controller at rest).
         config_file: package config file (None: the packaged one).
+        ik_overrides: ((field, value), ...) applied to the ik config of every method.
     """
 
     path_name: str
@@ -126,6 +127,7 @@ class RunSpec:
     clik_feedback: str = 'reference'
     end: str = 'task'
     config_file: Optional[str] = None
+    ik_overrides: tuple = ()
 
     def __post_init__(self):
         if self.method not in METHODS:
@@ -202,10 +204,12 @@ def _config_and_kinematics(config_file: Optional[str]):
     return _CONFIGS[config_file], _KINEMATICS[config_file]
 
 
-def method_config(config, method: str, formulation: str):
-    """config with the IK changes of ``method`` and the formulation applied."""
+def method_config(config, method: str, formulation: str, ik_overrides=()):
+    """config with the overrides, then the IK changes of ``method`` and the formulation."""
     if method not in METHODS:
         raise InputError(f'method must be one of {tuple(METHODS)}, got {method!r}')
+    if ik_overrides:
+        config = config.with_ik(**dict(ik_overrides))
     return config.with_ik(formulation=formulation, **METHODS[method])
 
 
@@ -231,7 +235,7 @@ def run(spec: RunSpec, config=None, kinematics=None) -> RunResult:
     if config is None or kinematics is None:
         config, kinematics = _config_and_kinematics(spec.config_file)
     case = resolve_path(spec)
-    cfg = method_config(config, spec.method, case.formulation)
+    cfg = method_config(config, spec.method, case.formulation, spec.ik_overrides)
     traj = Trajectory(case.path, float(spec.t_tot))
     q0 = static_ik(kinematics, cfg.robot, case.path.start)
     ctl = make_controller(kinematics, cfg.robot, cfg.ik, cfg.solver)
