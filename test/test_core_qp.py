@@ -36,7 +36,7 @@ def tick_data(rng, qp, scale=1.0):
     ec = rng.normal(size=3) * 0.01
     Je = rng.normal(size=(qp.p, N)) * 0.3
     rate = np.abs(rng.normal(size=qp.p))
-    return z, J, v, ec, Je, rate, np.zeros(N)
+    return z, J, v, ec, Je, rate
 
 
 def brute_force_states(order, z, u, tau):
@@ -60,8 +60,8 @@ def brute_force_states(order, z, u, tau):
 def test_rows_match_brute_force_prediction(order):
     rng = np.random.default_rng(order)
     qp = make_qp(order=order)
-    z, J, v, ec, Je, rate, u_prev = tick_data(rng, qp)
-    qp.update(z, J, v, ec, Je, rate, u_prev)
+    z, J, v, ec, Je, rate = tick_data(rng, qp)
+    qp.update(z, J, v, ec, Je, rate)
     x = rng.normal(size=qp.nv)
     u = x[:qp.nu].reshape(qp.c, N)
     s = x[qp.nu:]
@@ -78,7 +78,7 @@ def test_rows_match_brute_force_prediction(order):
     resid = np.einsum('iab,ib->ia', J, qd) - s[:, None] * v - ec     # K e_c unscaled
     if order == 2:                     # (19) as printed: K e_c inside X', scaled by s
         scaled = PredictiveQP(qp.h, LIMITS, 3, 'elbow_height', False, clik_scaled=True)
-        scaled.update(z, J, v, ec, Je, rate, u_prev)
+        scaled.update(z, J, v, ec, Je, rate)
         np.testing.assert_allclose(
             (scaled.A1 @ x - scaled.b1).reshape(qp.p, 3),
             np.einsum('iab,ib->ia', J, qd) - s[:, None] * (v + ec), atol=1e-10)

@@ -21,14 +21,13 @@ from predictive_ik.core.qp import make_backend
 from predictive_ik.errors import InputError
 
 #: Largest state excess over a limit tolerated before a solution is replaced by braking
-#: (solver tolerance; the tests check limits to 1e-6).
+#: (the QP keeps BOUND_MARGIN = 1e-6 inside the limits; the tests check limits to 1e-6).
 LIMIT_SLACK = 1e-7
 #: q_hat of (18) from the previous plans (the paper) rather than the free response L0 z0. The
 #: mean of the last two plans is used: with the last plan alone the linearisation point and the
 #: plan fed each other into a period-2 oscillation of the move (measured on X1, 2 s: 1325 jumps
 #: of the move > 5 rad/s^2 in one tick, 944 reversed within 5 ticks; with the mean: 36 and 25).
 PREDICT_WITH_PLAN = True
-#: (the QP keeps BOUND_MARGIN = 1e-6 inside the limits, see core/formulation.py)
 #: Smallest rate used by the scaled preview, so that the preview never collapses onto sigma0.
 PREVIEW_MIN_S = 0.05
 #: Diagonal added to the singular Hessians of the earlier levels of (20) for DAQP; it picks one
@@ -119,7 +118,6 @@ class PredictiveIK:
         self._xd_des = np.zeros((p + 1, 3))
         self._sig_all = np.zeros(p + 1)
         self._inv_length = 1.0
-        self._dtau = np.diff(np.concatenate(([0.0], self.horizon.tau)))
         self._scaled_preview = ik.preview == 'scaled'
         self._ec = np.zeros(self.m)
         self._Jm = kin.J[1:p + 1, :self.m, :]      # views: the kinematics writes them in place
@@ -228,6 +226,7 @@ class PredictiveIK:
                     cmd.sigma += self.T * cmd.s
                     cmd.s = min(max(s1, 0.0), self.s_cap)   # s_cap <= 1
                     cmd.braking = False
+                    cmd.ok = True
                     cmd.status = 'ok'
             else:
                 self.stats.failures += 1
@@ -240,6 +239,7 @@ class PredictiveIK:
         return cmd
 
     def _brake(self, status: str) -> None:
+        self.cmd.ok = status == 'idle'
         braking_input(self.z, self.limits, self.T, self._u)
         self.integrator.step(self.z, self._u)
         self.plan[:] = 0.0
@@ -326,7 +326,7 @@ class PredictiveIK:
         self._predict_and_evaluate()
         self._task_terms(measured_tcp)
         qp = self.qp
-        qp.update(self.z, self._Jm, self._v, self._ec, self._Jez, self._elbow_rate, self._u)
+        qp.update(self.z, self._Jm, self._v, self._ec, self._Jez, self._elbow_rate)
         s_cap = self.s_cap
         if self.hierarchical:
             ok = self._solve_hierarchical(s_cap)

@@ -271,7 +271,7 @@ class PredictiveQP:
         return A4, b4
 
     # ----------------------------------------------------------------- per tick
-    def update(self, z0, J, v, e_c_gain, Je_z, elbow_rate, u_prev) -> None:
+    def update(self, z0, J, v, e_c_gain, Je_z, elbow_rate) -> None:
         """Write the residuals and the bounds of one tick, in place.
 
         Args:
@@ -281,7 +281,6 @@ class PredictiveQP:
             e_c_gain: (m,) CLIK term K e_c of (19) [m/s].
             Je_z: (p, n) elbow-height Jacobian rows at q_hat(tau_i) (elbow_height only).
             elbow_rate: (p,) desired elbow z velocity |d eta / d sigma| (elbow_height only).
-            u_prev: (n,) the move applied at the previous tick.
         """
         # -L1 z0: minus the free response of the velocity at the instants (0 for r = 1)
         if self.r >= 2:
