@@ -4,6 +4,7 @@ import json
 import numpy as np
 import pytest
 
+from predictive_ik import load_config
 from predictive_ik.errors import ConfigError, InputError
 from predictive_ik.evaluation.cli import main
 from predictive_ik.evaluation.experiment import (load_eval_path_file, resolve_path, run,
@@ -153,3 +154,15 @@ def test_table2_mode_on_the_mujoco_plant(tmp_path):
                          ('2d', '(1.53e-01)')):
         row = [ln for ln in md.splitlines() if ln.startswith(f'| {label} |')][0]
         assert paper in row and 'n/a (' not in row
+
+
+def test_mujoco_x1_2s_predictive_keeps_the_path():
+    """Issue 5: X1 at 2 s with p = 3 on the MuJoCo plant, errors include the tracking error."""
+    res = run(RunSpec('X1', 2.0, 'predictive-p3', 0, 'mujoco'))
+    log, m = res.log, res.metrics
+    assert m['e_max'] <= 2e-3, m['e_max']            # paper: 8.69e-4
+    assert m['limit_violations'] == 0
+    q_max = np.asarray(load_config().robot.q_max)
+    assert np.all(np.abs(log['q_meas']) <= q_max)
+    assert np.all(np.abs(log['tau']) <= log['tau_max'] + 1e-9)
+    assert log['sigma'][-1] >= 2.0                   # the path was finished
