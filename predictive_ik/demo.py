@@ -10,7 +10,7 @@
    stopped with SIGINT, then ``analyze`` computes the metrics of the recorded run.
 
 Outputs in ``--out`` (default ``out/demo``): robot_home.png, robot_summary.json, eval/
-(results.json, table.md, figures), ros/ (bag, node logs, metrics.json, figures) and
+(results.json, table.md, figures), frames/ (the robot following X1, p = 3), ros/ (bag, node logs, metrics.json, figures) and
 demo_summary.json.
 
 This machine has two cores shared by everything: the IK node's joint-state timeout and drift
@@ -39,6 +39,8 @@ EVAL_CASES = (('X1', 2.0), ('X2', 1.6))
 EVAL_METHODS = ('local', 'predictive-p3')
 #: Longest simulated time of one evaluation run [s] (X1 at 2 s with s ~ 0.5 needs ~4 s).
 EVAL_T_MAX = 6.0
+#: Frames rendered of the robot following X1 (part 2).
+FRAMES = 12
 #: The path the ROS pipeline runs and its nominal duration [s].
 ROS_PATH, ROS_T_TOT = 'X1', 2.0
 #: Waits [s]: DDS discovery between processes (0-3 s measured, more under load), the whole
@@ -129,6 +131,24 @@ def offline_evaluation(out_dir, cases=EVAL_CASES, methods=EVAL_METHODS,
     records = run_specs(specs, out_dir, jobs=jobs, progress=False)
     report(out_dir, records, figures=True)
     return records
+
+
+def render_run_frames(eval_dir, records: Sequence[dict], out_dir, frames: int = FRAMES,
+                      config=None) -> List[str]:
+    """PNG frames of the robot along the first predictive X1 run of ``records``."""
+    from predictive_ik import load_config
+    from predictive_ik.sim.model import build_mj_model
+    from predictive_ik.sim.render import render_frames
+    config = config or load_config()
+    rec = next((r for r in records if r.get('path') == 'X1' and 'predictive' in r['method']
+                and not r.get('error')), None)
+    if rec is None:
+        return []
+    with np.load(Path(eval_dir) / rec['file']) as run:
+        q = run['q']
+    every = max(1, q.shape[0] // frames)
+    paths = render_frames(build_mj_model(config), config.robot.joints, q, out_dir, every=every)
+    return [str(p) for p in paths]
 
 
 def _paper_row(path: str, t_tot: float, method: str) -> Optional[list]:
@@ -399,6 +419,11 @@ def main(argv=None) -> int:
               f'tables and figures in {out / "eval"}')
         demo['eval'] = records
         status |= any(r.get('error') for r in records)
+        try:
+            demo['frames'] = render_run_frames(out / 'eval', records, out / 'frames')
+            print(f'  {len(demo["frames"])} frames of the robot on X1 in {out / "frames"}')
+        except Exception as exc:  # noqa: BLE001 - rendering needs EGL; the demo goes on
+            print(f'  frames not rendered: {exc}', file=sys.stderr)
     if not args.skip_ros:
         print('== 3. ROS pipeline: sim_node + ik_node + record, send_path '
               f'{args.ros_path} --t-tot {args.ros_t_tot:g}, analyze', flush=True)

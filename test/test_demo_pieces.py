@@ -4,6 +4,7 @@ import json
 import os
 import time
 
+import numpy as np
 import pytest
 
 from predictive_ik import demo
@@ -78,3 +79,19 @@ def test_node_process_stops_on_sigint(tmp_path):
     assert proc.stop() == 0                      # SIGINT: clean exit code
     assert time.monotonic() - t0 < demo.EXIT_TIMEOUT
     assert 'poses on /predictive_ik/path' in proc.text()
+
+
+def test_frames_of_a_run_are_rendered(tmp_path):
+    """Part 2 of the demo renders the robot along the predictive X1 run (off-screen EGL)."""
+    from predictive_ik.demo import render_run_frames
+    (tmp_path / 'runs').mkdir()
+    q = np.linspace([0, 0, 0, -0.85, 0, 0.3, 0, -0.1, 0], [0.3, 0.2, 0, -0.6, 0, 0.5, 0, 0, 0],
+                    40)
+    np.savez(tmp_path / 'runs' / 'x1.npz', q=q)
+    records = [{'path': 'X1', 'method': 'local', 'file': 'runs/none.npz'},
+               {'path': 'X1', 'method': 'predictive-p3', 'file': 'runs/x1.npz'}]
+    frames = render_run_frames(tmp_path, records, tmp_path / 'frames', frames=4)
+    assert len(frames) == 4
+    sizes = [os.path.getsize(f) for f in frames]
+    assert min(sizes) > 2000
+    assert len(set(sizes)) > 1                      # the robot moved between frames
