@@ -74,7 +74,6 @@ class PredictiveQP:
         # ---- residual blocks (written in place every tick) ----
         self.A1 = np.zeros((p * m, self.nv))
         self.b1 = np.zeros(p * m)
-        self._A1u = self.A1[:, :self.nu].reshape(p, m, c, n)
         self._A1s_rows = np.arange(p * m)
         self._A1s_cols = self.nu + np.repeat(np.arange(p), m)
         self._A1s_flat = self._A1s_rows * self.nv + self._A1s_cols
@@ -86,7 +85,6 @@ class PredictiveQP:
         self.applied_scaling = self.nu
         if secondary == 'elbow_height':
             self.A3 = np.zeros((p, self.nv))
-            self._A3u = self.A3[:, :self.nu].reshape(p, c, n)
             self.b3 = np.zeros(p)
         elif secondary == 'joint_range':
             self.A3 = np.zeros((p * n, self.nv))
@@ -165,7 +163,7 @@ class PredictiveQP:
         self._vel = np.zeros((p, m))
         self._lo_d = (limits.lower[:r] + BOUND_MARGIN)[:, None, :]
         self._hi_d = (limits.upper[:r] - BOUND_MARGIN)[:, None, :]
-        self._cost_cache = {}
+        self._cost_cache = {}      # hierarchical levels: constant A'A summed once
         self._varying_levels = ('task', 'secondary') if secondary == 'elbow_height' else ('task',)
         self._AtA = np.zeros((self.nv, self.nv))
         self._Atb = np.zeros(self.nv)
