@@ -161,8 +161,11 @@ class PredictiveQP:
         self._free = np.zeros((r + 1, p, n))             # L_d z0 for each d, per instant
         self._tmp_pn = np.zeros((p, n))
         self._vel = np.zeros((p, m))
-        self._lo_d = (limits.lower[:r] + BOUND_MARGIN)[:, None, :]
-        self._hi_d = (limits.upper[:r] - BOUND_MARGIN)[:, None, :]
+        margin = np.full((r, n), BOUND_MARGIN)
+        if r == 3:   # with jerk as input, braking needs qdd^2 / (2 qddd) of velocity headroom
+            margin[1] += limits.upper[2] ** 2 / (2.0 * limits.upper[3])
+        self._lo_d = (limits.lower[:r] + margin)[:, None, :]
+        self._hi_d = (limits.upper[:r] - margin)[:, None, :]
         self._cost_cache = {}      # hierarchical levels: constant A'A summed once
         self._varying_levels = ('task', 'secondary') if secondary == 'elbow_height' else ('task',)
         self._AtA = np.zeros((self.nv, self.nv))
