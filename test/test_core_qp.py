@@ -72,8 +72,11 @@ def test_rows_match_brute_force_prediction(order):
         free = qp.h.Ls[d] @ z.T
         np.testing.assert_allclose(ax[rows].reshape(qp.p, N), states[:, :, d] - free,
                                    atol=1e-10)
+        margin = BOUND_MARGIN
+        if order == 3 and d == 1:      # braking headroom with jerk as input
+            margin += LIMITS.upper[2] ** 2 / (2.0 * LIMITS.upper[3])
         np.testing.assert_allclose(qp.data.u[rows].reshape(qp.p, N),
-                                   LIMITS.upper[d] - BOUND_MARGIN - free, atol=1e-12)
+                                   LIMITS.upper[d] - margin - free, atol=1e-12)
     qd = states[:, :, 1] if order >= 2 else u                # velocity at tau_i^-
     resid = np.einsum('iab,ib->ia', J, qd) - s[:, None] * v - ec     # K e_c unscaled
     if order == 2:                     # (19) as printed: K e_c inside X', scaled by s
