@@ -55,6 +55,8 @@ POLL_PERIOD = 0.1
 #: IK node parameters relaxed for the shared 2-core machine (node defaults: 0.02 s, 0.05 rad).
 DEMO_STATE_TIMEOUT = 0.2    # [s]
 DEMO_DRIFT_TOLERANCE = 0.3  # [rad]
+#: Simulated seconds per wall second for the demo's sim_node (both nodes use sim time).
+DEMO_REALTIME_FACTOR = 0.25
 #: Topics whose subscription by the recorder is awaited before the path is sent.
 RECORDED_STREAMS = ('/joint_states', '/predictive_ik/joint_command', '/predictive_ik/scaling',
                     '/mujoco_sim/tcp_pose', '/predictive_ik/status')
@@ -286,7 +288,8 @@ def run_outcome(text: str) -> Optional[str]:
 
 def ros_pipeline(out_dir, path: str = ROS_PATH, t_tot: float = ROS_T_TOT,
                  timeout: float = ROS_TIMEOUT, state_timeout: float = DEMO_STATE_TIMEOUT,
-                 drift_tolerance: float = DEMO_DRIFT_TOLERANCE, nice: int = 0) -> dict:
+                 drift_tolerance: float = DEMO_DRIFT_TOLERANCE, nice: int = 0,
+                 realtime_factor: float = DEMO_REALTIME_FACTOR) -> dict:
     """Run sim_node, ik_node, record and send_path as processes, then analyze the bag.
 
     Args:
@@ -297,6 +300,7 @@ def ros_pipeline(out_dir, path: str = ROS_PATH, t_tot: float = ROS_T_TOT,
         state_timeout, drift_tolerance: IK node parameters [s], [rad] (module doc).
         nice: niceness increment of sim_node and ik_node (e.g. -5 to favour them over
             other work on the machine; needs privileges).
+        realtime_factor: pace of the simulated clock against the wall clock.
 
     Returns:
         ``{'outcome', 'bag', 'metrics', 'files', 'logs', 'exit_codes', 'ik_warnings',
@@ -313,9 +317,16 @@ def ros_pipeline(out_dir, path: str = ROS_PATH, t_tot: float = ROS_T_TOT,
     procs: List[NodeProcess] = []
     outcome = 'not started'
     try:
-        procs.append(NodeProcess('sim_node', [executable('sim_node')], env, out, nice))
+        # Both nodes on the simulation clock: the sim publishes /clock at its pace and the IK
+        # node ticks on it, so a slow tick slows the simulated time instead of the robot
+        # running ahead of its reference (on the wall clock the two cores cannot hold 1 kHz
+        # for both Python nodes: the IK node reached about 500 Hz, see the README).
+        procs.append(NodeProcess('sim_node', [
+            executable('sim_node'), '--ros-args', '-p', 'publish_clock:=true',
+            '-p', f'realtime_factor:={realtime_factor}'], env, out, nice))
         procs.append(NodeProcess('ik_node', [
-            executable('ik_node'), '--ros-args', '-p', f'state_timeout:={state_timeout}',
+            executable('ik_node'), '--ros-args', '-p', 'use_sim_time:=true',
+            '-p', f'state_timeout:={state_timeout}',
             '-p', f'drift_tolerance:={drift_tolerance}'], env, out, nice))
         recorder = NodeProcess('record', [executable('record'), '-o', str(bag)], env, out)
         procs.append(recorder)
@@ -395,6 +406,8 @@ def build_parser() -> argparse.ArgumentParser:
                    metavar='RAD', help='ik_node drift_tolerance [rad]')
     p.add_argument('--nice', type=int, default=0,
                    help='niceness increment of sim_node and ik_node (< 0 needs privileges)')
+    p.add_argument('--realtime-factor', type=float, default=DEMO_REALTIME_FACTOR,
+                   help='simulated seconds per wall second (both nodes run on sim time)')
     return p
 
 
@@ -428,7 +441,8 @@ def main(argv=None) -> int:
         print('== 3. ROS pipeline: sim_node + ik_node + record, send_path '
               f'{args.ros_path} --t-tot {args.ros_t_tot:g}, analyze', flush=True)
         result = ros_pipeline(out / 'ros', args.ros_path, args.ros_t_tot, args.ros_timeout,
-                              args.state_timeout, args.drift_tolerance, args.nice)
+                              args.state_timeout, args.drift_tolerance, args.nice,
+                              args.realtime_factor)
         _print_ros(result)
         demo['ros'] = result
         status |= result['outcome'] != 'done' or result['metrics'] is None

@@ -10,6 +10,7 @@ the node and calls ``rclpy.try_shutdown``.
 import argparse
 import importlib
 import sys
+import time
 from typing import Callable, List, Optional
 
 import rclpy
@@ -53,6 +54,10 @@ def parse_cli(parser: argparse.ArgumentParser, args: Optional[List[str]]):
     return parser.parse_args(remove_ros_args(argv)[1:])
 
 
+#: Time given to a shutdown in progress before an exception from spin counts as a crash [s].
+SHUTDOWN_GRACE = 0.2
+
+
 def run(make_node: Callable[[], object], args: Optional[List[str]] = None) -> int:
     """Init rclpy with ``args``, build the node with ``make_node()``, spin until shutdown.
 
@@ -75,6 +80,9 @@ def run(make_node: Callable[[], object], args: Optional[List[str]] = None) -> in
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except Exception:  # noqa: BLE001 - a callback racing the SIGINT/SIGTERM shutdown
+        # rclpy's signal handler shuts the context down while a take may be in flight; the
+        # failed take can surface just before rclpy.ok() turns False (seen at SIGINT).
+        time.sleep(SHUTDOWN_GRACE)
         if rclpy.ok():
             raise
     finally:
