@@ -81,10 +81,12 @@ class RobotConfig:
                                   f'got {getattr(self, name)[bad[0]]}')
         bad = np.flatnonzero(self.q_min >= self.q_max)
         if bad.size:
-            raise ConfigError(f'robot.q_min[{bad[0]}] must be below q_max, got {self.q_min[bad[0]]}')
+            raise ConfigError(f'robot.q_min[{bad[0]}] must be below q_max, '
+                              f'got {self.q_min[bad[0]]}')
         bad = np.flatnonzero((self.q_home < self.q_min) | (self.q_home > self.q_max))
         if bad.size:
-            raise ConfigError(f'robot.q_home[{bad[0]}] is outside the limits: {self.q_home[bad[0]]}')
+            raise ConfigError(f'robot.q_home[{bad[0]}] is outside the limits: '
+                              f'{self.q_home[bad[0]]}')
 
     @property
     def n(self) -> int:

@@ -10,7 +10,8 @@
    stopped with SIGINT, then ``analyze`` computes the metrics of the recorded run.
 
 Outputs in ``--out`` (default ``out/demo``): robot_home.png, robot_summary.json, eval/
-(results.json, table.md, figures), frames/ (the robot following X1, p = 3), ros/ (bag, node logs, metrics.json, figures) and
+(results.json, table.md, figures), frames/ (the robot following X1, p = 3), ros/ (bag, node
+logs, metrics.json, figures) and
 demo_summary.json.
 
 This machine has two cores shared by everything: the IK node's joint-state timeout and drift

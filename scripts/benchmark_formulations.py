@@ -32,7 +32,7 @@ if __name__ == '__main__':
     #: 10-30 ms instead of 0.3 ms (measured); set before numpy is imported.
     os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
 
-import argparse  # noqa: E402
+import argparse  # noqa: E402,I100 - os first: BLAS threads are set before numpy
 import dataclasses  # noqa: E402
 import gc  # noqa: E402
 import time  # noqa: E402

@@ -157,7 +157,7 @@ def test_write_message_rosbags_object(tmp_path):
 
 
 def test_bags_package_is_ros_free():
-    code = ("import sys, predictive_ik.bags; "
-            "bad = [m for m in sys.modules if m.split('.')[0] in ('rclpy', 'sensor_msgs')]; "
-            "sys.exit(1 if bad else 0)")
+    code = ('import sys, predictive_ik.bags; '
+            'bad = [m for m in sys.modules if m.split(".")[0] in ("rclpy", "sensor_msgs")]; '
+            'sys.exit(1 if bad else 0)')
     assert subprocess.run([sys.executable, '-c', code]).returncode == 0

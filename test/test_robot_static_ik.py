@@ -83,8 +83,9 @@ def test_elbow_up_starts_of_nominal_and_perturbed_paths(kin, path):
 def test_points_all_along_the_paths_are_reachable(kin, path):
     sampler, params = (circle_points, X1) if path == 'X1' else (sine_points, X2)
     rng = np.random.default_rng(12)
-    for p in [params] + corners(params)[:1] + [perturbed(params, rng)
-                                              for _ in range(N_PERTURBED - 1)]:
+    variants = [params] + corners(params)[:1] + [perturbed(params, rng)
+                                                 for _ in range(N_PERTURBED - 1)]
+    for p in variants:
         q = None
         for target in sampler(**p):
             q = static_ik(kin, ROBOT, target, q_seed=q)

@@ -6,8 +6,8 @@ tables; the stale-state, stop/cancel and fuzz tests have their own.
 """
 import copy
 
-from hypothesis import given, HealthCheck, settings, strategies as st
 from geometry_msgs.msg import PoseStamped
+from hypothesis import given, HealthCheck, settings, strategies as st
 from nav_msgs.msg import Path
 import numpy as np
 import pytest

@@ -71,7 +71,7 @@ def test_follows_path_on_sim(env):
     env.spin_until(lambda: len(status) >= 2 and status_dict(status[-1])['state'] == 'done', 2.0)
     events = ' | '.join(ik.events)
     assert 'approach' in events and 'tracking' in events and 'done' in events, events
-    assert ik.rejections == type(ik.rejections)(), list(ik.rejections)
+    assert len(ik.rejections) == 0, list(ik.rejections)
 
     s = np.array([m.data for m in scaling])
     assert s.size > 100 and np.all((s >= 0.0) & (s <= 1.0))

@@ -26,7 +26,8 @@ class Certificate(NamedTuple):
         return self.feasible and self.dual_ok
 
 
-def kkt_certificate(P, q, A, l, u, x, active_tol=1e-7, feas_tol=1e-6, dual_tol=1e-4):
+def kkt_certificate(P, q, A, l, u, x, active_tol=1e-7, feas_tol=1e-6,  # noqa: E741
+                    dual_tol=1e-4):
     """Re-solve the QP exactly on the active set of x (dense; tests and benchmarks only)."""
     P = np.triu(P) + np.triu(P, 1).T
     ax = A @ x
@@ -44,8 +45,9 @@ def kkt_certificate(P, q, A, l, u, x, active_tol=1e-7, feas_tol=1e-6, dual_tol=1
     sol = np.linalg.lstsq(K, rhs, rcond=None)[0]
     xk, lam = sol[:nv], sol[nv:]
     axk = A @ xk
-    scale = 1.0 + np.abs(np.where(np.isfinite(u), u, 0.0)) + np.abs(np.where(np.isfinite(l), l,
-                                                                           0.0))
+    finite_u = np.where(np.isfinite(u), u, 0.0)
+    finite_l = np.where(np.isfinite(l), l, 0.0)
+    scale = 1.0 + np.abs(finite_u) + np.abs(finite_l)
     feasible = bool(np.all(axk <= u + feas_tol * scale) and np.all(axk >= l - feas_tol * scale))
     lam_scale = dual_tol * (1.0 + np.abs(lam).max(initial=0.0))
     eq = up[rows] & (np.abs(u[rows] - l[rows]) <= active_tol)

@@ -146,7 +146,7 @@ class PredictiveIK:
         return self.cfg.order
 
     def reset(self, q, qd=None, qdd=None) -> None:
-        """Set the reference state z0 (joint-major (15)) from a joint state [rad, rad/s, rad/s^2]."""
+        """Set the reference state z0 (15) from a joint state [rad, rad/s, rad/s^2]."""
         q = np.asarray(q, dtype=float)
         if q.shape != (self.n,) or not np.all(np.isfinite(q)):
             raise InputError(f'q must be {self.n} finite values, got {q!r}')
@@ -298,7 +298,7 @@ class PredictiveIK:
 
     def _task_terms(self, measured_tcp) -> None:
         """x'(sigma_i) of (19) at the previews, e_c at sigma0, |d eta / d sigma| for the elbow."""
-        kin, m, p = self.kin, self.m, self.horizon.p
+        kin, m = self.kin, self.m
         sig = self._sig_all
         sig[0] = self.cmd.sigma
         if self._scaled_preview:     # where the path will be at the current rate: s tau_i

@@ -315,7 +315,7 @@ class PredictiveQP:
 
     def _bounds_direct(self, z0) -> None:
         """Bounds of (22) and (26) term by term (reference for the affine map)."""
-        p, r, n = self.p, self.r, self.n
+        r = self.r
         for d in range(r):
             np.matmul(self.Ls[d], z0.T, out=self._free[d])
         np.subtract(self._lo_d, self._free[:r], out=self._l_d)

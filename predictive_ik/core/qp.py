@@ -43,7 +43,7 @@ class QPData:
         self.P = np.zeros((self.nv, self.nv))
         self.q = np.zeros(self.nv)
         self.A = np.zeros((self.nc, self.nv))
-        self.l = np.full(self.nc, -np.inf)
+        self.l = np.full(self.nc, -np.inf)     # noqa: E741 - OSQP's name of the lower bound
         self.u = np.full(self.nc, np.inf)
         self.p_pattern = sp.csc_matrix(p_mask.astype(float))
         self.a_pattern = sp.csc_matrix(a_mask.astype(float))

@@ -44,7 +44,7 @@ def build_parser() -> argparse.ArgumentParser:
     src.add_argument('--path-file', metavar='FILE.yaml',
                      help='YAML path file (paths/path_file.py format, + optional formulation)')
     p.add_argument('--ttot', nargs='+', type=float, metavar='T', default=None,
-                   help='nominal durations T_tot [s] (default: each path\'s paper values)')
+                   help="nominal durations T_tot [s] (default: each path's paper values)")
     p.add_argument('--methods', nargs='+', choices=list(METHODS), default=list(DEFAULT_METHODS))
     p.add_argument('--seeds', type=int, default=PAPER_PERTURBATIONS, metavar='N',
                    help='N random perturbations per path (seeds 1..N); 0 = nominal path only')

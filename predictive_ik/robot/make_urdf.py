@@ -17,8 +17,8 @@ Visuals are primitives only (cylinders, spheres); there are no collision element
 MuJoCo model has no self-contacts. The ``<mujoco>`` block keeps the fixed frames (``tcp``,
 ``elbow``) as bodies and the URDF inertias untouched when MuJoCo compiles this file.
 """
-import sys
 from pathlib import Path
+import sys
 from typing import Sequence, Tuple
 from xml.sax.saxutils import quoteattr
 
