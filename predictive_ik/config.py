@@ -18,7 +18,7 @@ _SOURCE_CONFIG = PACKAGE_DIR.parent / 'config' / 'predictive_ik.yaml'
 
 
 def default_config_path() -> Path:
-    """The packaged config: the source tree's, else the ament share folder's."""
+    """Return the packaged config: the source tree's, else the ament share folder's."""
     if _SOURCE_CONFIG.is_file():
         return _SOURCE_CONFIG
     try:
@@ -94,7 +94,7 @@ class RobotConfig:
         return len(self.joints)
 
     def urdf_path(self) -> Path:
-        """The URDF file: absolute, or relative to predictive_ik/robot/urdf."""
+        """Return the URDF file: absolute, or relative to predictive_ik/robot/urdf."""
         p = Path(os.path.expanduser(self.urdf))
         return p if p.is_absolute() else PACKAGE_DIR / 'robot' / 'urdf' / p
 
@@ -207,11 +207,11 @@ class Config:
     sim: SimConfig
 
     def with_ik(self, **changes) -> 'Config':
-        """A copy with some ik fields changed (validated)."""
+        """Return a copy with some ik fields changed (validated)."""
         return replace(self, ik=replace(self.ik, **changes))
 
     def with_solver(self, **changes) -> 'Config':
-        """A copy with some solver fields changed (validated)."""
+        """Return a copy with some solver fields changed (validated)."""
         return replace(self, solver=replace(self.solver, **changes))
 
 
@@ -227,7 +227,7 @@ def _section(cls, data: Mapping[str, Any], name: str):
 
 
 def parameters_from_yaml(path) -> Mapping[str, Any]:
-    """The ``ros__parameters`` mapping of the first node in a ROS 2 parameter file."""
+    """Return the ``ros__parameters`` mapping of the first node in a ROS 2 parameter file."""
     with open(path, encoding='utf-8') as f:
         doc = yaml.safe_load(f) or {}
     for node in doc.values():

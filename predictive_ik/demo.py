@@ -181,7 +181,7 @@ def format_eval(records: Sequence[dict]) -> str:
 
 # ------------------------------------------------------------------ ROS pipeline
 def ros_environment(base: Optional[Dict[str, str]] = None, log_dir=None) -> Dict[str, str]:
-    """The environment of the node processes: ``scripts/env.sh`` semantics.
+    """Return the environment of the node processes: ``scripts/env.sh`` semantics.
 
     Loopback-only DDS (Fast DDS profile ``config/fastdds_localhost.xml``), a ROS_DOMAIN_ID
     (kept when set, else 100 + pid % 100) and a ROS_LOG_DIR (kept when set, else ``log_dir``
@@ -203,7 +203,7 @@ def ros_environment(base: Optional[Dict[str, str]] = None, log_dir=None) -> Dict
 
 
 def executable(name: str) -> str:
-    """The console script ``name`` next to this interpreter (the venv's bin folder)."""
+    """Return the console script ``name`` next to this interpreter (the venv's bin folder)."""
     path = Path(sys.executable).parent / name
     return str(path) if path.exists() else name
 
@@ -213,7 +213,9 @@ class NodeProcess:
 
     def __init__(self, name: str, argv: Sequence[str], env: Dict[str, str], log_dir,
                  nice: int = 0):
-        """Args:
+        """Start ``argv`` as a child process logging to ``<log_dir>/<name>.log``.
+
+        Args:
             name: label (and log file ``<log_dir>/<name>.log``).
             argv: command line.
             env: its environment (:func:`ros_environment`).
@@ -228,13 +230,13 @@ class NodeProcess:
                                      preexec_fn=(lambda: _renice(nice)) if nice else None)
 
     def text(self) -> str:
-        """The log so far."""
+        """Return the log so far."""
         if not self._log.closed:
             self._log.flush()
         return self.log_path.read_text(encoding='utf-8', errors='replace')
 
     def alive(self) -> bool:
-        """True while the process runs."""
+        """Return True while the process runs."""
         return self.proc.poll() is None
 
     def stop(self, timeout: float = EXIT_TIMEOUT) -> Optional[int]:
@@ -269,7 +271,7 @@ def wait_for(predicate, timeout: float, period: float = POLL_PERIOD) -> bool:
 
 
 def recorder_ready(text: str, streams: Sequence[str] = RECORDED_STREAMS) -> bool:
-    """The recorder's log says it subscribed every stream."""
+    """Return True when the recorder's log says it subscribed every stream."""
     return all(f'subscribed {s} ' in text for s in streams)
 
 

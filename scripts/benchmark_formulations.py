@@ -238,9 +238,12 @@ class SparseForm:
         self._varying_blocks(r_mask)
 
     def _varying_blocks(self, r_mask) -> None:
-        """Index maps of the cost's varying part: the task (and elbow) rows of instant i touch
-        only the columns [X[i, 1, :], s_i], so P = P_const + sum_i B_i' W_i B_i (n + 1 square
-        blocks, disjoint); every other residual row has constant values."""
+        """Build the index maps of the cost's varying part.
+
+        The task (and elbow) rows of instant i touch only the columns [X[i, 1, :], s_i], so
+        P = P_const + sum_i B_i' W_i B_i (n + 1 square blocks, disjoint); every other residual
+        row has constant values.
+        """
         qp, p, n = self.qp, self.p, self.n
         lv = qp.level_rows
         per = [np.arange(lv['task'].start, lv['task'].stop).reshape(p, qp.m)]
@@ -318,7 +321,7 @@ class SparseForm:
         d.u[self.eq_rows] = self.b_eq
 
     def lift(self, x: np.ndarray, z0: np.ndarray) -> np.ndarray:
-        """y of x = [u, s] by stepping the dynamics from z0."""
+        """Compute y of x = [u, s] by stepping the dynamics from z0."""
         y = np.zeros(self.ny)
         y[:self.nx] = x
         u = x[:self.nu].reshape(self.c, self.n)
@@ -334,7 +337,7 @@ class SparseForm:
 
 
 def condensed_data(ctl) -> QPData:
-    """A QPData with the pattern of the controller's condensed QP (its own storage)."""
+    """Build a QPData with the pattern of the controller's condensed QP (its own storage)."""
     src = ctl.qp.data
     data = QPData(np.ones((src.nv, src.nv), dtype=bool), src.a_pattern.toarray() != 0.0)
     data.A[:] = src.A
@@ -351,8 +354,10 @@ def load_condensed(data: QPData, snap: Snapshot) -> None:
 
 
 def condensed_row_map(ctl, form: SparseForm):
-    """Rows of the condensed A that correspond to the sparse rows after the bounds on u, s:
-    (22) for d < r at (i, k) -> bound on X[i, d, k]; (26) -> the viability rows (same order)."""
+    """Return the rows of the condensed A matching the sparse rows after the bounds on u, s.
+
+    (22) for d < r at (i, k) -> bound on X[i, d, k]; (26) -> the viability rows (same order).
+    """
     qp, p, r, n = ctl.qp, form.p, form.r, form.n
     cond = qp.nv + np.arange(r * p * n).reshape(r, p, n).transpose(1, 0, 2).ravel()
     sparse = form.xcol.ravel()
@@ -419,8 +424,10 @@ class Timing(NamedTuple):
 
 def run_backend(name, backend, data, load, snaps, nx, update_a: bool,
                 passes: int = 1) -> Timing:
-    """Set up on the first snapshot, then load + solve each snapshot in order (solve timed);
-    ``passes`` runs of the sequence, the time of a snapshot is its least (shared cores)."""
+    """Set up on the first snapshot, then load + solve each snapshot in order (solve timed).
+
+    ``passes`` runs of the sequence; the time of a snapshot is its least (shared cores).
+    """
     n = len(snaps)
     times, iters = np.full(n, np.inf), np.zeros(n, dtype=int)
     ok, xs = np.zeros(n, dtype=bool), np.full((n, nx), np.nan)
@@ -448,9 +455,11 @@ def run_backend(name, backend, data, load, snaps, nx, update_a: bool,
 
 
 def time_assembly(ctl, form: SparseForm, snaps, passes: int = 1) -> tuple:
-    """Mean time [s] of forming the cost of (21) from the residual rows: the core's
-    ``set_weighted_cost`` (dense R' W R, condensed) against ``SparseForm.assemble``; a
-    snapshot's time is its least over ``passes``."""
+    """Measure the mean time [s] of forming the cost of (21) from the residual rows.
+
+    The core's ``set_weighted_cost`` (dense R' W R, condensed) against
+    ``SparseForm.assemble``; a snapshot's time is its least over ``passes``.
+    """
     qp = ctl.qp
     keep = qp.R.copy(), qp.b.copy(), qp.data.P.copy(), qp.data.q.copy()
     out = []
@@ -479,7 +488,7 @@ def sizes(data: QPData, n_eq: int) -> str:
 
 
 def make_case(ticks: int = DEFAULT_TICKS, start: int = DEFAULT_START):
-    """The shipped controller (default config) on X1, T_tot = 1 s, and its snapshots."""
+    """Set up the shipped controller (default config) on X1, T_tot = 1 s, and its snapshots."""
     cfg = load_config()
     kin = default_kinematics(cfg)
     path = path_x1()

@@ -1,6 +1,8 @@
 #!/usr/bin/env python3
-"""Per-tick cost of the whole IK step (kinematics at p + 1 configurations, QP update, solve,
-bookkeeping) on path X1, T_tot = 1 s, ideal plant: mean, p99, max and ticks over 1 ms.
+"""Per-tick cost of the whole IK step on path X1, T_tot = 1 s, ideal plant.
+
+The step is kinematics at p + 1 configurations, QP update, solve and bookkeeping; the
+results are mean, p99, max and ticks over 1 ms.
 
     .venv/bin/python scripts/benchmark_ik.py [--ticks 3000] [--cases p3-weighted-daqp ...]
 

@@ -84,7 +84,7 @@ def interval_stats(arrivals_ns: np.ndarray, period: float = PERIOD) -> dict:
 
 
 def latency_arrival_order(js_arr: np.ndarray, cmd_arr: np.ndarray) -> np.ndarray:
-    """(a): for each state arrival, the next command arrival minus it [s]."""
+    """Return latency (a): for each state arrival, the next command arrival minus it [s]."""
     k = np.searchsorted(cmd_arr, js_arr, side='right')
     ok = k < cmd_arr.size
     return (cmd_arr[k[ok]] - js_arr[ok]) / NS_PER_S
@@ -92,8 +92,11 @@ def latency_arrival_order(js_arr: np.ndarray, cmd_arr: np.ndarray) -> np.ndarray
 
 def latency_stamped(js_stamp: np.ndarray, js_arr: np.ndarray, tick_stamp: np.ndarray,
                     tick_arr: np.ndarray) -> np.ndarray:
-    """(b): for each state, arrival of the first tick started after its arrival, minus its
-    stamp [s] (ticks sorted by stamp)."""
+    """Return latency (b) [s] of each state.
+
+    For each state, arrival of the first tick started after its arrival, minus its stamp
+    (ticks sorted by stamp).
+    """
     order = np.argsort(tick_stamp, kind='stable')
     ts, ta = tick_stamp[order], tick_arr[order]
     k = np.searchsorted(ts, js_arr, side='left')

@@ -31,7 +31,7 @@ _COUNTER = itertools.count()
 
 
 def unique_domain_id() -> int:
-    """A domain id in 1..DOMAIN_SPAN that differs between consecutive calls and processes."""
+    """Pick a domain id in 1..DOMAIN_SPAN, different between consecutive calls and processes."""
     return 1 + (os.getpid() * 7 + next(_COUNTER)) % DOMAIN_SPAN
 
 
@@ -91,11 +91,11 @@ class RosEnv:
         return node
 
     def node(self, name: str) -> Node:
-        """A plain helper node in the test namespace, already added."""
+        """Create a plain helper node in the test namespace and add it."""
         return self.add(Node(name, namespace=self.namespace, context=self.context))
 
     def probe(self, name: str = 'probe') -> Probe:
-        """A message-collecting probe node in the test namespace, already added."""
+        """Create a message-collecting probe node in the test namespace and add it."""
         return self.add(Probe(self.context, self.namespace, name))
 
     def spin_until(self, predicate: Callable[[], bool], timeout: float) -> bool:

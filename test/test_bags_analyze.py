@@ -69,7 +69,7 @@ def synthetic():
 
 
 def write_bag(bag_path, syn, prefix='/syn', with_path=True):
-    """The synthetic run as a bag (topics ``prefix`` + the suffixes of analyze.TOPICS)."""
+    """Write the synthetic run as a bag (topics ``prefix`` + the suffixes of analyze.TOPICS)."""
     from predictive_ik.ros.conversions import arrays_to_joint_state, arrays_to_trajectory_point
     from predictive_ik.ros.send_path import path_message, sample_path
     DiagnosticArray, DiagnosticStatus, KeyValue, PoseStamped, Float64 = _types()
@@ -123,8 +123,11 @@ def write_bag(bag_path, syn, prefix='/syn', with_path=True):
 
 
 def _expected(syn):
-    """e, elbow z and sigma of the state ticks of the motion (sigma of the paired command
-    < T_tot; state k is paired with command k - 1, which arrived before it)."""
+    """Return e, elbow z and sigma of the state ticks of the motion.
+
+    The motion: sigma of the paired command < T_tot; state k is paired with command k - 1,
+    which arrived before it.
+    """
     main = np.flatnonzero(syn['main'])
     ks = main[1:]                                    # state k: command k - 1 is the latest
     paired_sigma = syn['sigma'][ks - 1]

@@ -36,9 +36,11 @@ def motion(log, t_tot):
 
 
 def checked_run(kin, q0, cfg, t_tot, t_max, every=25):
-    """Run X1 tick by tick; every `every` ticks re-solve the QP just solved with a direct KKT
-    solve on its active set (weighted form (21) only: the lock rows of (20) make that KKT
-    system rank-deficient)."""
+    """Run X1 tick by tick, checking the QP against a direct KKT solve.
+
+    Every `every` ticks re-solve the QP just solved with a direct KKT solve on its active set
+    (weighted form (21) only: the lock rows of (20) make that KKT system rank-deficient).
+    """
     ctl = make_controller(kin, cfg.robot, cfg.ik, cfg.solver)
     ctl.start(Trajectory(path_x1(), t_tot), q0)
     moves, rows = [], {k: [] for k in ('q', 'qd', 'qdd', 's', 'sigma', 'tcp')}
@@ -95,8 +97,11 @@ def test_x1_applied_move_matches_exact_solve(x1_2s_default):
 
 
 def test_x1_default_is_accurate_and_smooth(x1_2s_default):
-    """Weighted form: on the path, and no chattering move (README: the hierarchical form's
-    applied move chatters between its bounds; the weighted form's does not)."""
+    """Weighted form: on the path, and no chattering move.
+
+    README: the hierarchical form's applied move chatters between its bounds; the weighted
+    form's does not.
+    """
     ctl, a, _ = x1_2s_default
     assert ctl.done
     assert distance_to_path(path_x1(), a['tcp']).max() <= 2e-3

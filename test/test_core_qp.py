@@ -24,7 +24,7 @@ def make_qp(order=2, p=3, secondary='elbow_height', hierarchical=False):
 
 
 def tick_data(rng, qp, scale=1.0):
-    """A random but plausible tick: state inside the limits, Jacobians, velocities."""
+    """Make a random but plausible tick: state inside the limits, Jacobians, velocities."""
     z = np.zeros((N, qp.r))
     z[:, 0] = rng.uniform(-0.5, 0.5, N) * LIMITS.upper[0]
     if qp.r >= 2:

@@ -1,5 +1,8 @@
-"""The demo's pieces: the short offline evaluation (tiny budget), the ROS pipeline helpers
-(environment, log parsing, a real node process stopped by SIGINT)."""
+"""The demo's pieces: the short offline evaluation and the ROS pipeline helpers.
+
+The evaluation runs on a tiny budget; the helpers are the environment, log parsing and a
+real node process stopped by SIGINT.
+"""
 import json
 import os
 import time

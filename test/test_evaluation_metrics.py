@@ -16,7 +16,7 @@ UPPER = -LOWER
 
 
 def _log(k: int, t_tot: float, tcp: np.ndarray, s=None, elbow=None, solve=None) -> dict:
-    """A log of k ticks whose nominal time passes T_tot at k / 2."""
+    """Make a log of k ticks whose nominal time passes T_tot at k / 2."""
     sigma = np.linspace(0.0, 2.0 * t_tot, k, endpoint=False) + t_tot / k
     return {'t': T * np.arange(1, k + 1), 'q': np.zeros((k, N)), 'qd': np.zeros((k, N)),
             'qdd': np.zeros((k, N)), 'sigma': sigma,

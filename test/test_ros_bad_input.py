@@ -1,5 +1,7 @@
-"""ik_node under bad input: every case is logged with its field, the robot keeps its motion or
-holds, no command leaves the limits; stale state and stop requests brake within the limits.
+"""Test ik_node under bad input.
+
+Every case is logged with its field, the robot keeps its motion or holds, no command leaves
+the limits; stale state and stop requests brake within the limits.
 
 One module-wide environment (echo plant + IK node following a slow 60 s circle) serves the two
 tables; the stale-state, stop/cancel and fuzz tests have their own.
@@ -42,7 +44,7 @@ def _spin_until(env, ik, predicate, timeout=TIMEOUT):
 
 @pytest.fixture(scope='module')
 def moving():
-    """An IK node tracking a slow circle (T_tot = 60 s) on an echo plant."""
+    """Provide an IK node tracking a slow circle (T_tot = 60 s) on an echo plant."""
     with RosEnv() as env:
         plant = env.add(EchoPlant(env.context, env.namespace))
         ik = ik_node(env, state_timeout=RELAXED_TIMEOUT)
@@ -365,7 +367,7 @@ _coord = st.one_of(st.floats(-0.2, 0.2), st.sampled_from([np.nan, np.inf, -np.in
 
 
 def _raw_path(points, stamps_ns, frame_id):
-    """A Path built field by field (no validation: NaN, unsorted stamps allowed)."""
+    """Build a Path field by field (no validation: NaN, unsorted stamps allowed)."""
     msg = Path()
     msg.header.frame_id = frame_id
     for p, ns in zip(points, stamps_ns):

@@ -57,14 +57,14 @@ class EchoPlant(Node):
 
 
 def ik_node(env, **params) -> IKNode:
-    """An IKNode in the test environment with parameter overrides."""
+    """Create an IKNode in the test environment with parameter overrides."""
     overrides = [Parameter(k, value=v) for k, v in params.items()]
     return env.add(IKNode(context=env.context, namespace=env.namespace,
                           parameter_overrides=overrides))
 
 
 def path_publisher(env):
-    """A helper node's latched Path publisher (QoS of send_path)."""
+    """Create a helper node's latched Path publisher (QoS of send_path)."""
     from nav_msgs.msg import Path
     node = env.node('path_sender')
     return node.create_publisher(Path, 'predictive_ik/path',
@@ -72,15 +72,17 @@ def path_publisher(env):
 
 
 def circle_points(center, radius, n=200, turns=1.0, phase=0.0):
-    """n points of a circle in the plane x = center[0]: center + r (0, cos a, sin a),
-    a from ``phase`` over ``turns`` turns [rad]."""
+    """Return n points of a circle in the plane x = center[0].
+
+    The points are center + r (0, cos a, sin a), a from ``phase`` over ``turns`` turns [rad].
+    """
     a = phase + np.linspace(0.0, 2 * np.pi * turns, n)
     c = np.asarray(center, dtype=float)
     return c + radius * np.c_[np.zeros(n), np.cos(a), np.sin(a)]
 
 
 def path_msg(points, t_tot, stamp_ns=1_000_000_000, frame_id='world', t=None):
-    """A Path through ``points`` with stamps evenly spread over ``t_tot`` [s]."""
+    """Build a Path through ``points`` with stamps evenly spread over ``t_tot`` [s]."""
     points = np.asarray(points, dtype=float)
     t = np.linspace(0.0, t_tot, len(points)) if t is None else t
     return points_to_path(points, t, frame_id, stamp_ns)
@@ -109,5 +111,5 @@ def assert_commands_safe(cmds) -> Optional[np.ndarray]:
 
 
 def status_dict(msg):
-    """KeyValue list of the first DiagnosticStatus as a dict."""
+    """Return the KeyValue list of the first DiagnosticStatus as a dict."""
     return {kv.key: kv.value for kv in msg.status[0].values}

@@ -145,7 +145,7 @@ def path_points(messages):
 
 
 def path_from_points(points: np.ndarray):
-    """The geometric path through recorded poses: a straight line or a C^2 spline."""
+    """Return the geometric path through recorded poses: a straight line or a C^2 spline."""
     from predictive_ik.paths import SplinePath
     points = np.asarray(points, dtype=float)
     if len(points) < 2:
@@ -179,7 +179,7 @@ def segments(sigma: np.ndarray) -> List[slice]:
 
 def pick_segment(segs: Sequence[slice], sigma: np.ndarray, t_ns: np.ndarray, t_tot: float,
                  status: Sequence[dict]) -> slice:
-    """The segment of the path run (module doc)."""
+    """Pick the segment of the path run (module doc)."""
     def count(seg, state):
         lo, hi = t_ns[seg.start], t_ns[seg.stop - 1]
         return sum(1 for r in status if r.get('state') == state and lo <= r['t_ns'] <= hi)
@@ -354,7 +354,7 @@ def analyze_bag(bag, path_spec: Optional[str] = None, t_tot: Optional[float] = N
 
 
 def format_table(metrics: dict) -> str:
-    """The metrics as a two-column text table."""
+    """Format the metrics as a two-column text table."""
     lines = [f'{"metric":<26} value']
     for key, unit in TABLE_ROWS:
         value = metrics.get(key)

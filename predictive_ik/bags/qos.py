@@ -10,7 +10,7 @@ DEFAULT_DEPTH = 10
 
 def make_qos(reliable: bool = True, transient_local: bool = False,
              depth: int = DEFAULT_DEPTH) -> Qos:
-    """A rosbag2 ``offered_qos_profiles`` entry.
+    """Make a rosbag2 ``offered_qos_profiles`` entry.
 
     Args:
         reliable: RELIABLE (True) or BEST_EFFORT (False) reliability.
@@ -26,11 +26,11 @@ def make_qos(reliable: bool = True, transient_local: bool = False,
 
 
 def is_transient_local(profiles) -> bool:
-    """True when every profile of a connection offered TRANSIENT_LOCAL durability."""
+    """Return True when every profile of a connection offered TRANSIENT_LOCAL durability."""
     profiles = list(profiles or ())
     return bool(profiles) and all(p.durability == QosDurability.TRANSIENT_LOCAL for p in profiles)
 
 
 def is_best_effort(profiles) -> bool:
-    """True when any profile of a connection offered BEST_EFFORT reliability."""
+    """Return True when any profile of a connection offered BEST_EFFORT reliability."""
     return any(p.reliability == QosReliability.BEST_EFFORT for p in profiles or ())

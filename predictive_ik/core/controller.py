@@ -189,8 +189,11 @@ class PredictiveIK:
         self.trajectory = None
 
     def request_stop(self) -> None:
-        """Stop along the path: s is capped by a ramp from its value down to 0 at a rate of
-        1 / ik.stop_time [1/s], so the TCP stays on the path while it slows down."""
+        """Stop along the path.
+
+        s is capped by a ramp from its value down to 0 at a rate of 1 / ik.stop_time [1/s], so
+        the TCP stays on the path while it slows down.
+        """
         if not self.stop_requested:
             self.s_cap = min(self.s_cap, self.cmd.s)
         self.stop_requested = True
@@ -250,9 +253,10 @@ class PredictiveIK:
             self.stats.brakes += 1
 
     def _unsafe(self, z) -> bool:
-        """A state beyond (10)-(11) or the viability lines (23)-(24) by more than LIMIT_SLACK.
+        """Return True for a state beyond the limits by more than LIMIT_SLACK.
 
-        Every test is a row c_q q + c_qd qd <= h per joint (precomputed in _safety_rows).
+        The limits are (10)-(11) and the viability lines (23)-(24). Every test is a row
+        c_q q + c_qd qd <= h per joint (precomputed in _safety_rows).
         """
         np.multiply(self._cq, z[:, 0], out=self._gap)
         if self.order >= 2:
@@ -262,8 +266,11 @@ class PredictiveIK:
         return self._gap.max() > LIMIT_SLACK
 
     def _safety_rows(self):
-        """(c_q, c_qd, h), each (k, n): q <= Q, -q <= -Q_min, qd <= Qd, -qd <= -Qd_min,
-        qd - alpha q <= beta, gamma q - qd <= -delta."""
+        """Return the safety rows (c_q, c_qd, h), each (k, n).
+
+        The rows are q <= Q, -q <= -Q_min, qd <= Qd, -qd <= -Qd_min, qd - alpha q <= beta,
+        gamma q - qd <= -delta.
+        """
         lo, hi, n = self.limits.lower, self.limits.upper, self.n
         one, zero = np.ones(n), np.zeros(n)
         alpha, beta, gamma, delta = self.limits.viability()

@@ -240,7 +240,9 @@ class PredictiveQP:
         return mask
 
     def smoothing_rows(self):
-        """The move-determining level w4 (b4 partly set per tick, see update):
+        """Return the move-determining level w4 (b4 partly set per tick, see update).
+
+        The level is
 
             w4 = ||u_1 - u_2||^2 + VELOCITY_SHARE ||qd(tau)||^2 + MIN_NORM_SHARE ||[u; s - 1]||^2
 
@@ -376,7 +378,7 @@ class PredictiveQP:
         self.data.l[self.nu:self.nv] = 0.0
 
     def level_terms(self, level: str):
-        """(A, b) of one level's residual."""
+        """Return (A, b) of one level's residual."""
         return {'task': (self.A1, self.b1), 'scaling': (self.A2, self.b2),
                 'secondary': (self.A3, self.b3), 'smoothing': (self.A4, self.b4)}[level]
 

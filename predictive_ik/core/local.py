@@ -16,6 +16,6 @@ class LocalIK(PredictiveIK):
 
 
 def make_controller(kin, robot: RobotConfig, ik: IKConfig, solver: SolverConfig):
-    """The controller ik.method names: 'predictive' or 'local'."""
+    """Make the controller ik.method names: 'predictive' or 'local'."""
     cls = LocalIK if ik.method == 'local' else PredictiveIK
     return cls(kin, robot, ik, solver)

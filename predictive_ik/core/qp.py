@@ -201,7 +201,7 @@ class DaqpBackend:
 
 
 def make_backend(data: QPData, settings: SolverConfig):
-    """The back end named by settings.backend."""
+    """Make the back end named by settings.backend."""
     if settings.backend == 'osqp':
         return OsqpBackend(data, settings)
     if settings.backend == 'daqp':

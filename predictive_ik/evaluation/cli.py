@@ -35,7 +35,7 @@ DEFAULT_OUT = 'out/eval'
 
 
 def build_parser() -> argparse.ArgumentParser:
-    """The command-line interface."""
+    """Build the command-line interface."""
     p = argparse.ArgumentParser(prog='predictive-ik-eval', description=__doc__.split('\n')[0],
                                 formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     src = p.add_mutually_exclusive_group()
@@ -110,7 +110,7 @@ def parse_ik_overrides(items) -> tuple:
 
 
 def table2_specs(args) -> List[RunSpec]:
-    """The Fig. 2a-d runs: local and p = 3, nominal path (seed 0), MuJoCo plant."""
+    """Return the Fig. 2a-d runs: local and p = 3, nominal path (seed 0), MuJoCo plant."""
     opts = _options(args)
     opts['path_file'] = None
     return [RunSpec(path, t, m, 0, 'mujoco', **opts)
@@ -118,7 +118,7 @@ def table2_specs(args) -> List[RunSpec]:
 
 
 def sweep_specs(args) -> List[RunSpec]:
-    """path x T_tot x method x seed from the arguments."""
+    """Return the runs path x T_tot x method x seed from the arguments."""
     seeds = [0] if args.seeds <= 0 else list(range(1, args.seeds + 1))
     return expand_specs(_cases(args), args.methods, seeds, args.plant, args.ttot,
                         **_options(args))

@@ -62,7 +62,7 @@ class PathCase:
 
 
 def load_eval_path_file(file) -> Dict[str, PathCase]:
-    """A YAML path file (``predictive_ik.paths.path_file`` format) -> {name: PathCase}.
+    """Load a YAML path file (``predictive_ik.paths.path_file`` format) -> {name: PathCase}.
 
     Each entry may also carry ``formulation: hierarchical|weighted`` (removed before the entry
     is parsed); without it the paper's choice for X1/X2, else hierarchical.
@@ -170,7 +170,7 @@ class RunResult:
 
 
 def resolve_path(spec: RunSpec) -> PathCase:
-    """The (perturbed) path of a spec, with its formulation."""
+    """Return the (perturbed) path of a spec, with its formulation."""
     if spec.path_file is None:
         key = spec.path_name.upper()
         if key not in PAPER_T_TOT:
@@ -196,7 +196,7 @@ _KINEMATICS: Dict[Optional[str], object] = {}
 
 
 def _config_and_kinematics(config_file: Optional[str]):
-    """The package config and one Kinematics per process (stateless between calls)."""
+    """Return the package config and one Kinematics per process (stateless between calls)."""
     from predictive_ik.robot.kinematics import default_kinematics
     if config_file not in _CONFIGS:
         _CONFIGS[config_file] = load_config(config_file)
@@ -205,7 +205,7 @@ def _config_and_kinematics(config_file: Optional[str]):
 
 
 def method_config(config, method: str, formulation: str, ik_overrides=()):
-    """config with the overrides, then the IK changes of ``method`` and the formulation."""
+    """Return config with the overrides, then the IK changes of ``method`` and the formulation."""
     if method not in METHODS:
         raise InputError(f'method must be one of {tuple(METHODS)}, got {method!r}')
     if ik_overrides:
@@ -230,7 +230,7 @@ class _EndAtTask:
 
 
 def run(spec: RunSpec, config=None, kinematics=None) -> RunResult:
-    """Execute one run (module doc) and compute its metrics."""
+    """Execute one run as in the module doc and compute its metrics."""
     from predictive_ik.robot.static_ik import static_ik
     if config is None or kinematics is None:
         config, kinematics = _config_and_kinematics(spec.config_file)
@@ -252,7 +252,7 @@ def run(spec: RunSpec, config=None, kinematics=None) -> RunResult:
 
 
 def _run_mujoco(spec: RunSpec, cfg, ctl, traj, q0, t_max):
-    """The 1 kHz loop IK -> P-PI -> MuJoCo (module doc); returns (log, tau_max)."""
+    """Run the 1 kHz loop IK -> P-PI -> MuJoCo (module doc); return (log, tau_max)."""
     from predictive_ik.sim import robot_plant
     plant = robot_plant(cfg, q0=q0, seed=spec.seed)
     T, n = ctl.T, ctl.n

@@ -48,7 +48,7 @@ FIG3_CASE = ('X1', 2.0)
 
 def _pick(records: Sequence[dict], path: str, t_tot: float, method: str,
           plant: str) -> Optional[dict]:
-    """The record with the lowest seed for a case, or None."""
+    """Pick the record with the lowest seed for a case, or None."""
     rs = [r for r in records if not r.get('error') and r.get('file') and r['path'] == path
           and abs(float(r['t_tot']) - t_tot) < 1e-9 and r['method'] == method
           and r['plant'] == plant]

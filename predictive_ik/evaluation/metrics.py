@@ -76,7 +76,7 @@ def limit_violation_ticks(log: Mapping[str, np.ndarray], lower: np.ndarray, uppe
 def compute_metrics(log: Mapping[str, np.ndarray], path, t_tot: float, lower: np.ndarray,
                     upper: np.ndarray, period: float, tau_max: Optional[np.ndarray] = None,
                     solver_failures: int = 0) -> dict:
-    """The metrics of one run (module doc) as a dict keyed by :data:`METRIC_KEYS`.
+    """Compute the metrics of one run (module doc) as a dict keyed by :data:`METRIC_KEYS`.
 
     Args:
         log: per-tick arrays ``t, q, qd, qdd, s, sigma, tcp, elbow_z, solve_time`` (row k =

@@ -16,7 +16,7 @@ _CACHE: Dict[str, dict] = {}
 
 
 def paper_results() -> dict:
-    """The parsed json (cached)."""
+    """Return the parsed json (cached)."""
     if 'data' not in _CACHE:
         _CACHE['data'] = json.loads(PAPER_RESULTS_FILE.read_text())
     return _CACHE['data']

@@ -42,7 +42,7 @@ class Progress:
         self.t0 = time.monotonic()
 
     def line(self) -> str:
-        """The current progress line (no carriage return)."""
+        """Return the current progress line, without a carriage return."""
         frac = self.done / self.total if self.total else 1.0
         fill = int(round(BAR_WIDTH * frac))
         elapsed = time.monotonic() - self.t0

@@ -57,7 +57,10 @@ def aggregate(records: Iterable[dict]) -> Dict[Key, dict]:
 
 
 def fmt(value: Optional[float], kind: str = 'e') -> str:
-    """A number as in the paper: 'e' -> 1.23e-02, 's' -> 0.964, 'z' -> 1.59, 't' -> 1.2e-04."""
+    """Format a number as in the paper.
+
+    Kinds: 'e' -> 1.23e-02, 's' -> 0.964, 'z' -> 1.59, 't' -> 1.2e-04.
+    """
     if value is None or (isinstance(value, float) and not math.isfinite(value)):
         return NA
     if kind == 'e':

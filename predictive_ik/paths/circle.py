@@ -12,9 +12,9 @@ _MIN_IN_PLANE_NORM = 1e-9
 
 
 def default_reference_direction(normal: np.ndarray) -> np.ndarray:
-    """The world axis least aligned with ``normal`` (ties: first of x, y, z), made normal to it.
+    """Return the world axis least aligned with ``normal``, made normal to it.
 
-    For the normal (1, 0, 0) of X1 this is +y.
+    Ties go to the first of x, y, z. For the normal (1, 0, 0) of X1 this is +y.
     """
     axis = np.eye(3)[int(np.argmin(np.abs(normal)))]
     e1 = axis - np.dot(axis, normal) * normal
@@ -108,7 +108,7 @@ class CirclePath(GeometricPath):
 
     # ------------------------------------------------------------------ evaluation
     def evaluate_into(self, ells, out_p, out_t=None, out_k=None) -> None:
-        """Closed form; allocation-free (work arrays are reused)."""
+        """Evaluate in closed form; allocation-free (work arrays are reused)."""
         k = ells.shape[0]
         ell3 = self._scratch.memo('ell3', k, self._ell3_view)[0]
         ell3[:, 0] = ells
@@ -119,7 +119,10 @@ class CirclePath(GeometricPath):
         self.evaluate_tiled(ell3, out_p, out_t, out_k)
 
     def evaluate_tiled(self, ell3, out_p, out_t=None, out_k=None) -> None:
-        """Closed form on (k, 3) arrays only; allocation-free. ``ell3`` is not clamped."""
+        """Evaluate in closed form on (k, 3) arrays only; allocation-free.
+
+        ``ell3`` is not clamped.
+        """
         th, c, s, tmp, Re1, Re2, center, neg_e1, e2 = self._scratch.memo(
             'tiled', ell3.shape[0], self._tiled_views)
         np.multiply(ell3, 1.0 / self._radius, out=th)
@@ -193,6 +196,6 @@ class CirclePath(GeometricPath):
                           self._theta0, self._turns, self._e1)
 
     def with_turns(self, turns: float) -> 'CirclePath':
-        """Same circle, another number of turns."""
+        """Return the same circle with another number of turns."""
         return CirclePath(self._center, self._radius, self._normal, self._theta0, turns,
                           self._e1)

@@ -39,7 +39,7 @@ class Scratch:
         self._memo: Dict[Tuple[str, int], tuple] = {}
 
     def get(self, name: str, k: int, width: int = 0, dtype=float) -> np.ndarray:
-        """A view of shape (k,) (``width`` 0) or (k, width) of the work array ``name``."""
+        """Return a view of shape (k,) (``width`` 0) or (k, width) of the work array ``name``."""
         key = (name, width)
         buf = self._buffers.get(key)
         if buf is None or buf.shape[0] < k:
@@ -51,7 +51,7 @@ class Scratch:
         return buf[:k]
 
     def memo(self, tag: str, k: int, build):
-        """The tuple ``build(k)`` of work views, built once per (tag, k) and then reused.
+        """Return the tuple ``build(k)`` of work views, built once per (tag, k) and then reused.
 
         Saves the per-view look-ups on the hot path; views stay valid when buffers grow
         (they keep the old buffers alive), so each tuple is consistent in itself. Only small
@@ -67,7 +67,7 @@ class Scratch:
         return views
 
     def tile(self, name: str, k: int, row: np.ndarray) -> np.ndarray:
-        """A (k, len(row)) view of a constant array whose every row is ``row``.
+        """Return a (k, len(row)) view of a constant array whose every row is ``row``.
 
         Lets hot paths combine per-row data with a constant vector through same-shape
         operations: numpy allocates iterator buffers for broadcast operands.
@@ -114,11 +114,14 @@ class GeometricPath(abc.ABC):
     @abc.abstractmethod
     def perturbed(self, rng: np.random.Generator,
                   amplitude: float = PERTURBATION_AMPLITUDE) -> 'GeometricPath':
-        """A copy whose every metric parameter is shifted by U(-amplitude, amplitude) [m]."""
+        """Return a copy with every metric parameter shifted by U(-amplitude, amplitude) [m]."""
 
     @abc.abstractmethod
     def parameters(self) -> dict:
-        """The constructor arguments (plain floats/lists): ``type(self)(**parameters())``."""
+        """Return the constructor arguments (plain floats/lists).
+
+        ``type(self)(**parameters())`` rebuilds the path.
+        """
 
     # ------------------------------------------------------------------ native parameter
     def native_range(self) -> Tuple[float, float]:
@@ -160,7 +163,7 @@ class GeometricPath(abc.ABC):
         return self._eval(ells, 0)
 
     def tangents(self, ells) -> np.ndarray:
-        """Unit tangents dp/dl (k, 3) at the arc lengths ``ells`` (k,) [m]."""
+        """Return unit tangents dp/dl (k, 3) at the arc lengths ``ells`` (k,) [m]."""
         return self._eval(ells, 1)
 
     def curvature_vectors(self, ells) -> np.ndarray:
@@ -172,7 +175,7 @@ class GeometricPath(abc.ABC):
         return self.points([ell])[0]
 
     def tangent(self, ell: float) -> np.ndarray:
-        """Unit tangent dp/dl (3,) at arc length ``ell`` [m]."""
+        """Return the unit tangent dp/dl (3,) at arc length ``ell`` [m]."""
         return self.tangents([ell])[0]
 
     def curvature_vector(self, ell: float) -> np.ndarray:

@@ -51,7 +51,7 @@ _FACTORIES = {'X1': path_x1, 'X2': path_x2}
 
 
 def paper_path(name: str, seed: Optional[int] = None) -> GeometricPath:
-    """The paper's path ``name`` ('X1' or 'X2', any case), nominal or perturbed.
+    """Return the paper's path ``name`` ('X1' or 'X2', any case), nominal or perturbed.
 
     Args:
         name: 'X1' or 'X2'.

@@ -117,7 +117,7 @@ def parse_path_entry(entry: Any, where: str = 'path') -> PathSpec:
 
 
 def parse_path_file(data: Any, source: str = 'path file') -> List[PathSpec]:
-    """The parsed YAML of a path file -> list of PathSpec (see the module docstring)."""
+    """Return the PathSpec list of a path file's parsed YAML (see the module docstring)."""
     if not isinstance(data, Mapping) or 'paths' not in data:
         raise ConfigError(f'{source} must be a mapping with the key "paths", got {data!r:.200}')
     extra = sorted(str(k) for k in data if k != 'paths')

@@ -170,12 +170,12 @@ class SinePath(ArcLengthPath):
 
     @property
     def cycles(self) -> float:
-        """n [-]."""
+        """Number of cycles n [-]."""
         return self._n
 
     @property
     def phase(self) -> float:
-        """phi [rad]."""
+        """Phase phi [rad]."""
         return self._phi
 
     @property

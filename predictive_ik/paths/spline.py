@@ -37,7 +37,7 @@ class SplinePath(ArcLengthPath):
         self._build_table(knots, per)
 
     def native_evaluate(self, u, out_p, out_d1=None, out_d2=None) -> None:
-        """The spline and its derivatives in the chord-length parameter u [m]."""
+        """Evaluate the spline and its derivatives in the chord-length parameter u [m]."""
         out_p[...] = self._cs(u)
         if out_d1 is not None:
             out_d1[...] = self._cs1(u)

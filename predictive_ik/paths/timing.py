@@ -35,7 +35,7 @@ class TimingLaw:
 
     @property
     def max_deta(self) -> float:
-        """max d eta / d sigma = 15 / (8 T) [1/s]."""
+        """Maximum d eta / d sigma = 15 / (8 T) [1/s]."""
         return 15.0 / (8.0 * self._T)
 
     def _tau(self, sigma) -> np.ndarray:
@@ -46,12 +46,15 @@ class TimingLaw:
         return float(value) if np.ndim(sigma) == 0 else value
 
     def eta(self, sigma):
-        """eta(sigma) [-]; float for a scalar sigma [s], else an array of sigma's shape."""
+        """Return eta [-] at sigma [s].
+
+        A float for a scalar sigma, else an array of sigma's shape.
+        """
         tau = self._tau(sigma)
         return self._out(tau ** 3 * (10.0 + tau * (-15.0 + 6.0 * tau)), sigma)
 
     def deta(self, sigma):
-        """d eta / d sigma [1/s]."""
+        """Return d eta / d sigma [1/s]."""
         tau = self._tau(sigma)
         return self._out(30.0 * self._inv_T * (tau * (1.0 - tau)) ** 2, sigma)
 

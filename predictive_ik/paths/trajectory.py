@@ -53,12 +53,14 @@ class Trajectory:
         return self._L
 
     def eta(self, sigma):
-        """eta(sigma) [-] of (27)."""
+        """Return eta [-] of (27) at sigma."""
         return self._timing.eta(sigma)
 
     def deta(self, sigma):
-        """d eta / d sigma [1/s]; the paper's secondary task asks |d eta / d sigma| as the
-        desired elbow z velocity."""
+        """Return d eta / d sigma [1/s].
+
+        The paper's secondary task asks |d eta / d sigma| as the desired elbow z velocity.
+        """
         return self._timing.deta(sigma)
 
     def ddeta(self, sigma):
@@ -110,7 +112,7 @@ class Trajectory:
         return x, xd, xdd
 
     def x(self, sigma) -> np.ndarray:
-        """x(sigma) [m]: (3,) for a scalar sigma, else (k, 3)."""
+        """Return the position x [m] at sigma: (3,) for a scalar sigma, else (k, 3)."""
         out = self.sample(sigma)[0]
         return out[0] if np.ndim(sigma) == 0 else out
 

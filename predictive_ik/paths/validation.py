@@ -14,7 +14,7 @@ from predictive_ik.errors import InputError
 
 
 def check_real(value: Any, field: str, error: Type[Exception] = InputError) -> float:
-    """A finite real number (bool and strings rejected)."""
+    """Check for a finite real number (bool and strings rejected)."""
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, (Real, np.number)):
         raise error(f'{field} must be a finite number, got {value!r}')
     out = float(value)
@@ -24,7 +24,7 @@ def check_real(value: Any, field: str, error: Type[Exception] = InputError) -> f
 
 
 def check_positive(value: Any, field: str, error: Type[Exception] = InputError) -> float:
-    """A finite number > 0."""
+    """Check for a finite number > 0."""
     out = check_real(value, field, error)
     if out <= 0.0:
         raise error(f'{field} must be > 0, got {value!r}')
@@ -33,7 +33,7 @@ def check_positive(value: Any, field: str, error: Type[Exception] = InputError) 
 
 def check_vector(value: Any, field: str, n: int = 3,
                  error: Type[Exception] = InputError) -> np.ndarray:
-    """A sequence of ``n`` finite numbers, returned as a read-only float array of shape (n,)."""
+    """Check for ``n`` finite numbers; return them as a read-only float array of shape (n,)."""
     if isinstance(value, (str, bytes)) or not hasattr(value, '__len__'):
         raise error(f'{field} must be a list of {n} numbers, got {value!r}')
     if len(value) != n:
@@ -44,7 +44,7 @@ def check_vector(value: Any, field: str, n: int = 3,
 
 
 def check_unit(value: Any, field: str, error: Type[Exception] = InputError) -> np.ndarray:
-    """A non-zero 3-vector, returned normalised (read-only)."""
+    """Check for a non-zero 3-vector; return it normalised (read-only)."""
     arr = check_vector(value, field, 3, error)
     norm = float(np.linalg.norm(arr))
     if norm < 1e-12:
@@ -56,7 +56,10 @@ def check_unit(value: Any, field: str, error: Type[Exception] = InputError) -> n
 
 def check_points(value: Any, field: str, error: Type[Exception] = InputError,
                  min_distance: float = 0.0) -> np.ndarray:
-    """A list of >= 2 3-D points, no two consecutive ones closer than ``min_distance`` [m]."""
+    """Check for a list of >= 2 3-D points.
+
+    No two consecutive ones may be closer than ``min_distance`` [m].
+    """
     if isinstance(value, (str, bytes)) or not hasattr(value, '__len__'):
         raise error(f'{field} must be a list of 3-D points, got {value!r}')
     if len(value) < 2:

@@ -211,7 +211,7 @@ class Kinematics:
 
 
 def default_kinematics(config=None, max_batch: int = 8) -> Kinematics:
-    """A :class:`Kinematics` of ``config.robot`` (default: ``load_config()``)."""
+    """Return a :class:`Kinematics` of ``config.robot`` (default: ``load_config()``)."""
     robot = (load_config() if config is None else config).robot
     return Kinematics(robot.urdf_path(), robot.joints, task_frame=robot.task_frame,
                       secondary_frame=robot.secondary_frame, max_batch=max_batch)

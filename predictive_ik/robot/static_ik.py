@@ -71,7 +71,7 @@ def _solve(kin, target, seed, lower, upper, elbow_up, tol):
 def static_ik(kin, limits, target_xyz, q_seed: Optional[np.ndarray] = None,
               elbow_up: bool = True, *, margin: float = DEFAULT_MARGIN,
               tol: float = DEFAULT_TOL) -> np.ndarray:
-    """A configuration q [rad] with x(q) = ``target_xyz`` [m] inside the limits, elbow high.
+    """Find a configuration q [rad] with x(q) = ``target_xyz`` [m] inside the limits, elbow high.
 
     Args:
         kin: a :class:`~predictive_ik.robot.kinematics.Kinematics` (its task and secondary

@@ -69,7 +69,9 @@ class JointStateMapper:
     """
 
     def __init__(self, joint_names: Sequence[str]):
-        """Args:
+        """Set up the mapper for ``joint_names``.
+
+        Args:
             joint_names: wanted joint order (URDF order).
         """
         self.joint_names = tuple(joint_names)
@@ -132,7 +134,7 @@ def joint_state_to_arrays(msg: JointState, joint_names: Sequence[str]
 def arrays_to_joint_state(joint_names: Sequence[str], q, qd=None, effort=None,
                           stamp_ns: Optional[int] = None,
                           msg: Optional[JointState] = None) -> JointState:
-    """A JointState with ``name = joint_names``, position q [rad], velocity qd [rad/s].
+    """Build a JointState with ``name = joint_names``, position q [rad], velocity qd [rad/s].
 
     Args:
         joint_names: names, same length as q.
@@ -162,8 +164,10 @@ def arrays_to_joint_state(joint_names: Sequence[str], q, qd=None, effort=None,
 def arrays_to_trajectory_point(q, qd=None, qdd=None, time_from_start: float = 0.0,
                                msg: Optional[JointTrajectoryPoint] = None
                                ) -> JointTrajectoryPoint:
-    """A JointTrajectoryPoint with positions q [rad], velocities qd [rad/s], accelerations
-    qdd [rad/s^2] (URDF joint order) and ``time_from_start`` [s].
+    """Build a JointTrajectoryPoint (URDF joint order).
+
+    It has positions q [rad], velocities qd [rad/s], accelerations qdd [rad/s^2] and
+    ``time_from_start`` [s].
 
     Raises:
         InputError: qd or qdd of another length than q.
@@ -247,9 +251,10 @@ def path_to_points(msg: Path) -> PathPoints:
 
 
 def points_to_path(points, t, frame_id: str = 'world', stamp_ns: int = 0) -> Path:
-    """A Path through ``points`` [m] (N, 3) whose pose i is stamped ``stamp_ns + t[i]`` [s].
+    """Build a Path through ``points`` [m] (N, 3).
 
-    Orientations are identity (the task is the TCP position, m = 3).
+    Pose i is stamped ``stamp_ns + t[i]`` [s]. Orientations are identity (the task is the
+    TCP position, m = 3).
 
     Raises:
         InputError: shapes that do not match, or non-finite values.

@@ -178,7 +178,7 @@ def _descriptor(description: str, ptype: int, lo=None, hi=None, read_only=False)
 
 
 def _param_value(value):
-    """A config value as a ROS parameter value (tuples -> lists of floats)."""
+    """Convert a config value to a ROS parameter value (tuples -> lists of floats)."""
     if isinstance(value, tuple):
         return [float(v) for v in value]
     if isinstance(value, (np.floating, float)):
@@ -214,7 +214,9 @@ class IKNode(Node):
     """The IK node (see the module docstring for topics, services, states and safety)."""
 
     def __init__(self, **node_kwargs):
-        """Args:
+        """Create the IK node.
+
+        Args:
             node_kwargs: passed to ``rclpy.node.Node`` (context, namespace,
                 parameter_overrides).
         """
@@ -668,7 +670,7 @@ class IKNode(Node):
                 self._submit()
 
     def _at_rest(self) -> bool:
-        """The reference speed is below REST_SPEED (always true for r = 1)."""
+        """Return True when the reference speed is below REST_SPEED (always true for r = 1)."""
         return self.ctl.order < 2 or float(np.max(np.abs(self.ctl.z[:, 1]))) <= REST_SPEED
 
     def _on_tick(self) -> None:
@@ -757,7 +759,7 @@ class IKNode(Node):
         return e_ref, e_meas
 
     def status_values(self) -> dict:
-        """The status entries as a dict of strings -> values."""
+        """Return the status entries as a dict of strings -> values."""
         ctl, w = self.ctl, self._win
         main = self._main
         progress = (min(ctl.cmd.sigma / main.duration, 1.0)

@@ -1,5 +1,6 @@
-"""Validation of the IK node's inputs (nav_msgs/Path, sensor_msgs/JointState) and the paths
-built from them.
+"""Validation of the IK node's inputs and of the paths built from them.
+
+The inputs are nav_msgs/Path and sensor_msgs/JointState.
 
 Every rejection raises :class:`BadInput` (an :class:`~predictive_ik.errors.InputError`) that
 carries the offending message ``field`` and ``value`` so that the node can log them and show
@@ -102,7 +103,7 @@ class LinePath(GeometricPath):
 
 
 def thin_indices(points: np.ndarray, max_knots: int) -> np.ndarray:
-    """Indices of at most ``max_knots`` points spread evenly along the chord length.
+    """Return indices of at most ``max_knots`` points spread evenly along the chord length.
 
     The first and last points are always kept; with ``len(points) <= max_knots`` all are.
     """
@@ -117,7 +118,7 @@ def thin_indices(points: np.ndarray, max_knots: int) -> np.ndarray:
 
 
 def geometric_path(points: np.ndarray, max_knots: int) -> GeometricPath:
-    """LinePath for 2 points, else a SplinePath through the thinned points."""
+    """Return a LinePath for 2 points, else a SplinePath through the thinned points."""
     if len(points) == 2:
         return LinePath(points[0], points[1])
     idx = thin_indices(points, max_knots)
@@ -136,10 +137,11 @@ def approach_trajectory(start, end, speed: float) -> Trajectory:
 
 
 def remaining_trajectory(traj: Trajectory, sigma: float, max_knots: int) -> Optional[Trajectory]:
-    """The part of ``traj`` after nominal time ``sigma`` [s], as a new trajectory from rest.
+    """Return the part of ``traj`` after nominal time ``sigma`` [s].
 
-    Sampled every ``RESUME_SPACING`` from l(sigma) to L; duration T_tot (L - l) / L (the same
-    mean speed). None when less than ``MIN_RESUME_LENGTH`` remains.
+    It is a new trajectory from rest, sampled every ``RESUME_SPACING`` from l(sigma) to L;
+    duration T_tot (L - l) / L (the same mean speed). None when less than
+    ``MIN_RESUME_LENGTH`` remains.
     """
     L = traj.length
     ell0 = float(traj.ell(min(max(sigma, 0.0), traj.duration)))
@@ -201,7 +203,7 @@ def parse_path(msg, frame_id: str, max_points: int) -> PathRequest:
 
 def check_reachable(kin, robot, points: np.ndarray, samples: int, q_seed,
                     static_ik) -> np.ndarray:
-    """Static IK (elbow up) at the first, the last and ``samples`` evenly spread points.
+    """Run static IK (elbow up) at the first, the last and ``samples`` evenly spread points.
 
     Args:
         kin: a Kinematics owned by the caller's thread.

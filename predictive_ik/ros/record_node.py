@@ -32,7 +32,9 @@ class RecordNode(Node):
 
     def __init__(self, bag_path, topics: Sequence[str] = RECORD_DEFAULT, storage: str = 'mcap',
                  duration: float = 0.0, **node_kwargs):
-        """Args:
+        """Create the recorder node.
+
+        Args:
             bag_path: bag directory to create (must not exist).
             topics: topic names (relative names resolve in the node's namespace).
             storage: ``'mcap'`` or ``'sqlite3'``.

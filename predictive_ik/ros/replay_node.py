@@ -32,7 +32,9 @@ class ReplayNode(Node):
 
     def __init__(self, bag_path, rate: float = 1.0, topics: Optional[Sequence[str]] = None,
                  start_delay: float = 0.0, autostart: bool = True, **node_kwargs):
-        """Args:
+        """Create the replay node.
+
+        Args:
             bag_path: bag directory.
             rate: playback speed factor [-] (2 = twice as fast), > 0.
             topics: topics to replay (all when None).

@@ -25,7 +25,7 @@ SPIN_SLICE = 0.1
 
 
 def message_class(msgtype: str):
-    """The rclpy message class of a type name like ``'sensor_msgs/msg/JointState'``.
+    """Return the rclpy message class of a type name like ``'sensor_msgs/msg/JointState'``.
 
     Raises:
         InputError: the name is malformed or its package is not installed.
@@ -40,7 +40,7 @@ def message_class(msgtype: str):
 
 
 def qos_profile(depth: int, reliable: bool = True, transient_local: bool = False) -> QoSProfile:
-    """A KEEP_LAST QoS profile of ``depth`` messages."""
+    """Return a KEEP_LAST QoS profile of ``depth`` messages."""
     return QoSProfile(
         depth=depth,
         reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,

@@ -90,7 +90,7 @@ def sample_path(path, t_tot: float, spacing: float = SPACING,
 
 
 def path_message(sampled: SampledPath, frame_id: str = FRAME_ID, stamp_ns: int = 0) -> Path:
-    """The nav_msgs/Path of a sampled path; pose i stamped ``stamp_ns + t_ns[i]``."""
+    """Build the nav_msgs/Path of a sampled path; pose i stamped ``stamp_ns + t_ns[i]``."""
     msg = points_to_path(sampled.points, np.zeros(len(sampled.t_ns)), frame_id, stamp_ns)
     for pose, dt in zip(msg.poses, sampled.t_ns):
         total = stamp_ns + int(dt)

@@ -95,7 +95,9 @@ class SimNode(Node):
     """The simulated robot as a ROS node (see the module docstring for topics and timing)."""
 
     def __init__(self, **node_kwargs):
-        """Args:
+        """Create the simulation node.
+
+        Args:
             node_kwargs: passed to ``rclpy.node.Node`` (context, namespace, parameter_overrides).
         """
         super().__init__(NODE_NAME, **node_kwargs)
@@ -261,7 +263,7 @@ class SimNode(Node):
             self._pose_pub.publish(self._pose)
 
     def tcp_pose(self, msg: Optional[PoseStamped] = None) -> PoseStamped:
-        """The simulated TCP pose (true state): position [m], orientation (x, y, z, w)."""
+        """Return the simulated TCP pose (true state): position [m], orientation (x, y, z, w)."""
         msg = PoseStamped() if msg is None else msg
         self.plant.tcp_position(out=self._p)
         mujoco.mju_mat2Quat(self._quat, self.plant.data.site_xmat[self._tcp_site])

@@ -60,7 +60,7 @@ def _look_at(pos: Sequence[float], target: Sequence[float]) -> np.ndarray:
 
 
 def build_mj_spec(config: Optional[Config] = None, payload_mass: float = 0.0) -> mujoco.MjSpec:
-    """The editable spec behind :func:`build_mj_model` (same arguments)."""
+    """Build the editable spec behind :func:`build_mj_model` (same arguments)."""
     config = load_config() if config is None else config
     payload = float(payload_mass)
     if not (np.isfinite(payload) and payload >= 0.0):
@@ -150,17 +150,17 @@ def _ids(model: mujoco.MjModel, names: Sequence[str]) -> np.ndarray:
 
 
 def joint_qpos_indices(model: mujoco.MjModel, names: Sequence[str]) -> np.ndarray:
-    """Indices into ``data.qpos`` of the (1-dof) joints ``names``, in that order."""
+    """Return indices into ``data.qpos`` of the (1-dof) joints ``names``, in that order."""
     return model.jnt_qposadr[_ids(model, names)].astype(int)
 
 
 def dof_indices(model: mujoco.MjModel, names: Sequence[str]) -> np.ndarray:
-    """Indices into ``data.qvel`` / ``qfrc_*`` / M's rows of the joints ``names``."""
+    """Return indices into ``data.qvel`` / ``qfrc_*`` / M's rows of the joints ``names``."""
     return model.jnt_dofadr[_ids(model, names)].astype(int)
 
 
 def actuator_indices(model: mujoco.MjModel, names: Sequence[str]) -> np.ndarray:
-    """Indices into ``data.ctrl`` of the motors named after the joints ``names``."""
+    """Return indices into ``data.ctrl`` of the motors named after the joints ``names``."""
     ids = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, n) for n in names]
     bad = [n for n, i in zip(names, ids) if i < 0]
     if bad:

@@ -29,7 +29,7 @@ _ONE_DOF_JOINTS = (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_S
 
 
 def _ids(model: mujoco.MjModel, joint_names: Sequence[str]):
-    """qpos and dof addresses of 1-dof joints, and the actuator (and gear) driving each."""
+    """Return qpos/dof addresses of 1-dof joints and the actuator (and gear) driving each."""
     n = len(joint_names)
     qadr = np.empty(n, dtype=np.intp)
     dadr = np.empty(n, dtype=np.intp)
@@ -346,7 +346,7 @@ class MujocoPlant:
 
 
 def robot_plant(config=None, q0=None, seed: int = 0) -> MujocoPlant:
-    """The 9-dof robot plant: true model with ``sim.payload_mass``, nominal controller model.
+    """Build the 9-dof robot plant: true model with ``sim.payload_mass``, nominal controller model.
 
     Both come from :func:`predictive_ik.sim.model.build_mj_model` (the payload is its sphere
     at the task frame); the controller does not know the payload.
