@@ -1,5 +1,5 @@
-"""Closed-loop run at period T with an ideal plant: the joints follow the reference exactly."""
-from dataclasses import dataclass
+"""Closed-loop run at period T: the IK, then a plant (ideal by default, or e.g. MuJoCo)."""
+from dataclasses import dataclass, field
 import gc
 import time
 
@@ -23,12 +23,15 @@ class RunLog:
     ok: np.ndarray
     braking: np.ndarray
     status: list
+    extras: dict = field(default_factory=dict)
 
     def as_dict(self) -> dict:
-        """Arrays by name (for np.savez)."""
-        return {k: getattr(self, k) for k in (
+        """Return the arrays by name (for np.savez), the extras included."""
+        out = {k: getattr(self, k) for k in (
             't', 'q', 'qd', 'qdd', 's', 'sigma', 'tcp', 'tcp_des', 'elbow_z', 'solve_time',
             'ok', 'braking')}
+        out.update(self.extras)
+        return out
 
 
 def default_t_max(t_tot: float) -> float:
@@ -36,23 +39,53 @@ def default_t_max(t_tot: float) -> float:
     return 12.0 * t_tot + 1.0
 
 
-def run_closed_loop(controller, trajectory, q0, t_max=None, qd0=None, settle=0.05) -> RunLog:
+class IdealPlant:
+    """The joints follow the reference exactly (the paper's Table I): measured = commanded."""
+
+    def __init__(self, kin):
+        """Keep the kinematics used to place the TCP and the elbow of the reference."""
+        self.kin = kin
+
+    def step(self, q, qd, qdd) -> None:
+        """Take the reference of the next tick as the joint state [rad, rad/s, rad/s^2]."""
+        self.kin.evaluate(q[None, :])
+
+    def tcp_position(self, out) -> np.ndarray:
+        """Write the TCP position of the last state [m] into out (as MujocoPlant does)."""
+        out[:] = self.kin.x[0]
+        return out
+
+    def elbow_position(self, out) -> np.ndarray:
+        """Write the secondary-frame position of the last state [m] into out."""
+        out[:] = self.kin.xe[0]
+        return out
+
+
+def run_closed_loop(controller, trajectory, q0, t_max=None, qd0=None, settle=0.05, plant=None,
+                    measured_feedback=False, extras=None) -> RunLog:
     """Run controller on trajectory from rest at q0 until done (+ settle [s]) or t_max [s].
 
-    The garbage collector is off during the run so that its pauses stay off the 1 ms path.
+    Each tick: ``cmd = controller.step()`` (with ``measured_tcp`` from the plant when
+    ``measured_feedback``), then ``plant.step(cmd.q, cmd.qd, cmd.qdd)``; the TCP and elbow come
+    from the plant (default :class:`IdealPlant`; e.g. ``predictive_ik.sim.MujocoPlant``).
+    ``extras`` maps names to callables whose
+    (n,) value is logged every tick after the plant step (e.g. measured joint states); they are
+    returned in ``RunLog.extras``. The garbage collector is off during the run, so that its
+    pauses stay off the 1 ms path.
     """
     T = controller.T
     t_max = default_t_max(trajectory.duration) if t_max is None else t_max
     k_max = int(round(t_max / T))
     n = controller.n
-    kin = controller.kin
-    log = {name: np.zeros((k_max, n)) for name in ('q', 'qd', 'qdd')}
+    plant = IdealPlant(controller.kin) if plant is None else plant
+    extras = extras or {}
+    log = {name: np.zeros((k_max, n)) for name in ('q', 'qd', 'qdd', *extras)}
     s, sigma, solve_time, ez = (np.zeros(k_max) for _ in range(4))
     tcp, tcp_des = np.zeros((k_max, 3)), np.zeros((k_max, 3))
     ok, braking = np.zeros(k_max, dtype=bool), np.zeros(k_max, dtype=bool)
     status = []
     controller.start(trajectory, q0, qd0)
-    xd_buf, sig_buf = np.zeros((1, 3)), np.zeros(1)
+    xd_buf, sig_buf, meas, elbow = np.zeros((1, 3)), np.zeros(1), np.zeros(3), np.zeros(3)
     k_end, settle_ticks = k_max, int(round(settle / T))
     gc_was_enabled = gc.isenabled()
     gc.disable()
@@ -60,14 +93,21 @@ def run_closed_loop(controller, trajectory, q0, t_max=None, qd0=None, settle=0.0
         done_at = None
         for k in range(k_max):
             t0 = time.perf_counter()
-            cmd = controller.step()
+            if measured_feedback:
+                plant.tcp_position(out=meas)
+                cmd = controller.step(measured_tcp=meas)
+            else:
+                cmd = controller.step()
             solve_time[k] = time.perf_counter() - t0
+            plant.step(cmd.q, cmd.qd, cmd.qdd)
             log['q'][k], log['qd'][k], log['qdd'][k] = cmd.q, cmd.qd, cmd.qdd
+            for name, value in extras.items():
+                log[name][k] = value()
             s[k], sigma[k], ok[k], braking[k] = cmd.s, cmd.sigma, cmd.ok, cmd.braking
             status.append(cmd.status)
-            kin.evaluate(cmd.q[None, :])
-            tcp[k] = kin.x[0]
-            ez[k] = kin.xe[0, 2]
+            plant.tcp_position(out=tcp[k])
+            plant.elbow_position(out=elbow)
+            ez[k] = elbow[2]
             sig_buf[0] = cmd.sigma
             trajectory.evaluate(sig_buf, tcp_des[k:k + 1], xd_buf)
             if done_at is None and controller.done:
@@ -82,4 +122,5 @@ def run_closed_loop(controller, trajectory, q0, t_max=None, qd0=None, settle=0.0
     return RunLog(t=T * np.arange(1, k_end + 1), q=log['q'][cut], qd=log['qd'][cut],
                   qdd=log['qdd'][cut], s=s[cut], sigma=sigma[cut], tcp=tcp[cut],
                   tcp_des=tcp_des[cut], elbow_z=ez[cut], solve_time=solve_time[cut],
-                  ok=ok[cut], braking=braking[cut], status=status[:k_end])
+                  ok=ok[cut], braking=braking[cut], status=status[:k_end],
+                  extras={name: log[name][cut] for name in extras})

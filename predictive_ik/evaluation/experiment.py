@@ -15,7 +15,6 @@ finished: x(sigma) is at the path's end with zero velocity), or at ``t_max``. Wi
 secondary-task null-space motion can delay for a long time.
 """
 from dataclasses import dataclass, replace
-import gc
 import os
 from pathlib import Path
 from typing import Dict, Optional, Sequence, Tuple
@@ -255,52 +254,13 @@ def _run_mujoco(spec: RunSpec, cfg, ctl, traj, q0, t_max):
     """Run the 1 kHz loop IK -> P-PI -> MuJoCo (module doc); return (log, tau_max)."""
     from predictive_ik.sim import robot_plant
     plant = robot_plant(cfg, q0=q0, seed=spec.seed)
-    T, n = ctl.T, ctl.n
-    k_max = int(round(t_max / T))
-    arr = {k: np.zeros((k_max, n)) for k in ('q', 'qd', 'qdd', 'q_meas', 'qd_meas', 'tau')}
-    s, sigma, st, ez = (np.zeros(k_max) for _ in range(4))
-    tcp, tcp_des = np.zeros((k_max, 3)), np.zeros((k_max, 3))
-    ok, braking = np.zeros(k_max, dtype=bool), np.zeros(k_max, dtype=bool)
-    meas, elbow = np.zeros(3), np.zeros(3)
-    sig_buf, xd_buf = np.zeros(1), np.zeros((1, 3))
-    feedback = spec.clik_feedback == 'measured'
-    wait_rest = spec.end == 'done'
-    settle_ticks = int(round(spec.settle / T))
-    ctl.start(traj, q0)
-    k_end, done_at = k_max, None
-    gc_was_enabled = gc.isenabled()
-    gc.disable()
-    try:
-        for k in range(k_max):
-            if feedback:
-                plant.tcp_position(out=meas)
-                cmd = ctl.step(measured_tcp=meas)
-            else:
-                cmd = ctl.step()
-            st[k] = cmd.solve_time
-            plant.step(cmd.q, cmd.qd, cmd.qdd)
-            arr['q'][k], arr['qd'][k], arr['qdd'][k] = cmd.q, cmd.qd, cmd.qdd
-            arr['q_meas'][k], arr['qd_meas'][k], arr['tau'][k] = plant.q, plant.qd, plant.tau
-            s[k], sigma[k], ok[k], braking[k] = cmd.s, cmd.sigma, cmd.ok, cmd.braking
-            plant.tcp_position(out=tcp[k])
-            plant.elbow_position(out=elbow)
-            ez[k] = elbow[2]
-            sig_buf[0] = cmd.sigma
-            traj.evaluate(sig_buf, tcp_des[k:k + 1], xd_buf)
-            finished = ctl.done if wait_rest else (ctl.done or cmd.sigma >= traj.duration)
-            if done_at is None and finished:
-                done_at = k
-            if done_at is not None and k - done_at >= settle_ticks:
-                k_end = k + 1
-                break
-    finally:
-        if gc_was_enabled:
-            gc.enable()
-    cut = slice(0, k_end)
-    log = {key: v[cut] for key, v in arr.items()}
-    log.update(t=T * np.arange(1, k_end + 1), s=s[cut], sigma=sigma[cut], tcp=tcp[cut],
-               tcp_des=tcp_des[cut], elbow_z=ez[cut], solve_time=st[cut], ok=ok[cut],
-               braking=braking[cut], tau_max=np.array(plant.tau_max, dtype=float))
+    proxy = ctl if spec.end == 'done' else _EndAtTask(ctl)
+    extras = {'q_meas': lambda: plant.q, 'qd_meas': lambda: plant.qd, 'tau': lambda: plant.tau}
+    log = run_closed_loop(proxy, traj, q0, t_max=t_max, settle=spec.settle,
+                          plant=plant,
+                          measured_feedback=spec.clik_feedback == 'measured',
+                          extras=extras).as_dict()
+    log['tau_max'] = np.array(plant.tau_max, dtype=float)
     return log, log['tau_max']
 
 
