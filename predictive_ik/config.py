@@ -14,18 +14,24 @@ import yaml
 from predictive_ik.errors import ConfigError
 
 PACKAGE_DIR = Path(__file__).resolve().parent
-_SOURCE_CONFIG = PACKAGE_DIR.parent / 'config' / 'predictive_ik.yaml'
+_SOURCE_CONFIG_DIR = PACKAGE_DIR.parent / 'config'
+
+
+def config_file(name: str) -> Path:
+    """Return a file of config/: the source tree's, else the ament share folder's."""
+    source = _SOURCE_CONFIG_DIR / name
+    if source.is_file():
+        return source
+    try:
+        from ament_index_python.packages import get_package_share_directory
+        return Path(get_package_share_directory('predictive_ik')) / 'config' / name
+    except Exception:  # noqa: BLE001 - no ament index: fall back to the source path
+        return source
 
 
 def default_config_path() -> Path:
-    """Return the packaged config: the source tree's, else the ament share folder's."""
-    if _SOURCE_CONFIG.is_file():
-        return _SOURCE_CONFIG
-    try:
-        from ament_index_python.packages import get_package_share_directory
-        return Path(get_package_share_directory('predictive_ik')) / 'config' / 'predictive_ik.yaml'
-    except Exception:  # noqa: BLE001 - no ament index: fall back to the source path
-        return _SOURCE_CONFIG
+    """Return the packaged config/predictive_ik.yaml."""
+    return config_file('predictive_ik.yaml')
 
 
 def _vec(name: str, value: Any, n: Optional[int] = None) -> np.ndarray:

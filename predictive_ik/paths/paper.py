@@ -5,6 +5,7 @@ from typing import Optional
 
 import numpy as np
 
+from predictive_ik.config import config_file
 from predictive_ik.errors import InputError
 from predictive_ik.paths.circle import CirclePath
 from predictive_ik.paths.geometric import GeometricPath
@@ -30,8 +31,6 @@ X2_LATERAL = (0.0, 0.0, 1.0)
 PAPER_T_TOT = {'X1': (0.5, 1.0, 2.0, 4.0), 'X2': (0.8, 1.2, 1.6, 2.0)}
 # Paper, Section IV: ten random perturbations per reference path.
 PAPER_PERTURBATIONS = 10
-
-_SOURCE_PATHS_FILE = Path(__file__).resolve().parents[2] / 'config' / 'paper_paths.yaml'
 
 
 def path_x1() -> CirclePath:
@@ -72,11 +71,5 @@ def paper_path(name: str, seed: Optional[int] = None) -> GeometricPath:
 
 
 def paper_paths_file() -> Path:
-    """config/paper_paths.yaml: the source tree's, else the ament share folder's."""
-    if _SOURCE_PATHS_FILE.is_file():
-        return _SOURCE_PATHS_FILE
-    try:
-        from ament_index_python.packages import get_package_share_directory
-        return Path(get_package_share_directory('predictive_ik')) / 'config' / 'paper_paths.yaml'
-    except Exception:  # noqa: BLE001 - no ament index: fall back to the source path
-        return _SOURCE_PATHS_FILE
+    """Return config/paper_paths.yaml: the source tree's, else the ament share folder's."""
+    return config_file('paper_paths.yaml')
