@@ -158,12 +158,18 @@ def test_x2_weighted_p5(kin):
     assert distance_to_path(path, log.tcp).max() < 2e-3
 
 
-def test_stop_request_keeps_the_path_and_comes_to_rest(kin, q_x1):
-    cfg = CFG.with_ik(formulation='weighted')
-    ctl = make_controller(kin, cfg.robot, cfg.ik, cfg.solver)
-    ctl.start(Trajectory(path_x1(), 2.0), q_x1)
-    for _ in range(500):
+def moving_on_x1(kin, q0, ticks):
+    """Return the shipped controller, `ticks` periods into X1 at T_tot = 2 s (moving fast)."""
+    ctl = make_controller(kin, CFG.robot, CFG.ik, CFG.solver)
+    ctl.start(Trajectory(path_x1(), 2.0), q0)
+    for _ in range(ticks):
         ctl.step()
+    return ctl
+
+
+def test_stop_request_keeps_the_path_and_comes_to_rest(kin, q_x1):
+    cfg = CFG
+    ctl = moving_on_x1(kin, q_x1, 500)
     ctl.request_stop()
     tcp, s = [], []
     for _ in range(1500):
@@ -177,11 +183,8 @@ def test_stop_request_keeps_the_path_and_comes_to_rest(kin, q_x1):
 
 
 def test_hold_brakes_within_the_acceleration_bound(kin, q_x1):
-    cfg = CFG.with_ik(formulation='weighted')
-    ctl = make_controller(kin, cfg.robot, cfg.ik, cfg.solver)
-    ctl.start(Trajectory(path_x1(), 2.0), q_x1)
-    for _ in range(700):
-        ctl.step()
+    cfg = CFG
+    ctl = moving_on_x1(kin, q_x1, 700)
     qd0, q0 = ctl.z[:, 1].copy(), ctl.z[:, 0].copy()
     ctl.hold()
     for _ in range(400):
