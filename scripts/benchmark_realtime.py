@@ -5,6 +5,10 @@ Usage (from the repository root)::
 
     source scripts/env.sh
     .venv/bin/python scripts/benchmark_realtime.py [--duration 30] [--t-tot 2] [--no-stamped]
+        [--executor events|single] [--probe-executor events|single] [--probe-nice N]
+        [--cpus-sim LIST] [--cpus-ik LIST] [--cpus-probe LIST]
+
+Run it under ``flock /tmp/bench.lock`` on a shared machine so that benchmarks never overlap.
 
 ``sim_node`` (real-time paced) and ``ik_node`` run as child processes; this process is the
 probe (a third process). It sends X1 (``send_path``'s sampling, TRANSIENT_LOCAL) and sends it
@@ -30,7 +34,9 @@ Figures printed:
       the IK node), ``a_cmd(tick) - s_js``: sim -> IK transport + wait for the tick + step +
       IK -> probe transport.
   The IK node does not echo the state it used, so both are estimates of the loop delay;
-* the IK node's own counters from its last status (late periods, slow steps, step times).
+* the IK node's own counters from its last status (late periods, slow steps, step times) and
+  its mean step time over the window (status windows weighted by their ticks);
+* CPU use of each process over the window [% of one core] (``/proc/<pid>/stat`` utime + stime).
 """
 import argparse
 import os
@@ -61,6 +67,15 @@ STAMP = struct.Struct('<iI')
 STAMP_OFFSET = 4
 NS_PER_S = 1_000_000_000
 PERCENTILES = (50.0, 99.0)
+#: Kernel clock ticks per second (units of utime / stime in /proc/<pid>/stat).
+CLK_TCK = os.sysconf('SC_CLK_TCK')
+
+
+def cpu_seconds(pid: int) -> float:
+    """CPU time [s] (user + system) of process ``pid`` so far, all its threads."""
+    with open(f'/proc/{pid}/stat', encoding='ascii') as f:
+        fields = f.read().rsplit(')', 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / CLK_TCK      # utime, stime (fields 14, 15)
 
 
 def stamp_ns(raw: bytes) -> int:
@@ -141,6 +156,15 @@ def main(argv=None) -> int:
     p.add_argument('--nice', type=int, default=0,
                    help='niceness increment of sim_node, ik_node and the probe (< 0: root)')
     p.add_argument('--log-dir', default=None, help='node logs (default: a temporary folder)')
+    p.add_argument('--executor', choices=('events', 'single'), default='events',
+                   help='executor of sim_node and ik_node (their --executor)')
+    p.add_argument('--probe-executor', choices=('events', 'single'), default=None,
+                   help='executor of the probe (default: --executor)')
+    p.add_argument('--probe-nice', type=int, default=0,
+                   help='extra niceness increment of the probe only')
+    for name in ('sim', 'ik', 'probe'):
+        p.add_argument(f'--cpus-{name}', default='', metavar='LIST',
+                       help=f'pin the {name} process to these CPUs (e.g. 1; default none)')
     args = p.parse_args(argv)
 
     from predictive_ik.demo import (DEMO_DRIFT_TOLERANCE, DEMO_STATE_TIMEOUT, executable,
@@ -156,30 +180,40 @@ def main(argv=None) -> int:
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
     from nav_msgs.msg import Path as PathMsg
-    from rclpy.executors import SingleThreadedExecutor
     from rclpy.node import Node
     from sensor_msgs.msg import JointState
     from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-    from predictive_ik.ros.runner import qos_profile
+    from predictive_ik.ros.runner import make_executor, qos_profile
     from predictive_ik.ros.send_path import path_message, resolve_path, sample_path
 
-    ik_args = [executable('ik_node'), '--ros-args']
+    def node_argv(name, cpus):
+        return [executable(name), '--executor', args.executor] + (
+            ['--cpus', cpus] if cpus else [])
+
+    ik_args = node_argv('ik_node', args.cpus_ik) + ['--ros-args']
     if not args.no_stamped:
         ik_args += ['-p', 'publish_joint_trajectory:=true']
     if args.relaxed:
         ik_args += ['-p', f'state_timeout:={DEMO_STATE_TIMEOUT}',
                     '-p', f'drift_tolerance:={DEMO_DRIFT_TOLERANCE}']
-    print(f'benchmark: sim_node + ik_node ({" ".join(ik_args[1:]) or "defaults"}), probe here; '
-          f'ROS_DOMAIN_ID {env["ROS_DOMAIN_ID"]}, cpus {os.cpu_count()}, load '
-          f'{os.getloadavg()[0]:.2f}, nice {args.nice}; logs in {log_dir}', flush=True)
-    procs = [NodeProcess('sim_node', [executable('sim_node')], env, log_dir, args.nice),
+    sim_args = node_argv('sim_node', args.cpus_sim)
+    probe_executor = args.probe_executor or args.executor
+    print(f'benchmark: sim_node ({" ".join(sim_args[1:])}) + ik_node ({" ".join(ik_args[1:])}), '
+          f'probe here (executor {probe_executor}, cpus {args.cpus_probe or "any"}, nice '
+          f'+{args.probe_nice}); ROS_DOMAIN_ID {env["ROS_DOMAIN_ID"]}, cpus {os.cpu_count()}, '
+          f'load {os.getloadavg()[0]:.2f}, nice {args.nice}; logs in {log_dir}', flush=True)
+    procs = [NodeProcess('sim_node', sim_args, env, log_dir, args.nice),
              NodeProcess('ik_node', ik_args, env, log_dir, args.nice)]
-    if args.nice:
+    if args.nice or args.probe_nice:
         try:
-            os.nice(args.nice)
+            os.nice(args.nice + args.probe_nice)
         except OSError:
-            print(f'--nice {args.nice} refused for the probe', file=sys.stderr)
+            print(f'niceness +{args.nice + args.probe_nice} refused for the probe',
+                  file=sys.stderr)
+    if args.cpus_probe:
+        from predictive_ik.ros.runner import parse_cpus
+        os.sched_setaffinity(0, set(parse_cpus(args.cpus_probe)))
     geometric, t_tot = resolve_path(args.path, None, args.t_tot)
     sampled = sample_path(geometric, t_tot)
 
@@ -188,6 +222,7 @@ def main(argv=None) -> int:
     rec = {'js': [], 'js_stamp': [], 'cmd': [], 'tick': [], 'tick_stamp': []}
     recording = [False]
     status = {'state': None, 'values': {}}
+    windows = []          # (ticks counter, window mean step [s], window max step [s])
 
     def on_js(raw, r=rec):
         t = time.time_ns()
@@ -211,6 +246,12 @@ def main(argv=None) -> int:
             values = {kv.key: kv.value for kv in msg.status[0].values}
             status['state'] = values.get('state')
             status['values'] = values
+            if recording[0]:
+                try:
+                    windows.append((int(values['ticks']), float(values['solve_time_mean']),
+                                    float(values['solve_time_max'])))
+                except (KeyError, ValueError):
+                    pass
 
     depth = 1000
     subs = [node.create_subscription(JointState, 'joint_states', on_js, depth, raw=True),
@@ -222,7 +263,7 @@ def main(argv=None) -> int:
                                              on_tick, depth, raw=True))
     path_pub = node.create_publisher(PathMsg, 'predictive_ik/path',
                                      qos_profile(1, transient_local=True))
-    executor = SingleThreadedExecutor()
+    executor = make_executor(probe_executor)
     executor.add_node(node)
     sends = []
 
@@ -252,6 +293,9 @@ def main(argv=None) -> int:
                   file=sys.stderr)
             return 1
         counters0 = dict(status['values'])
+        pids = {'sim_node': procs[0].proc.pid, 'ik_node': procs[1].proc.pid,
+                'probe': os.getpid()}
+        cpu0 = {k: cpu_seconds(pid) for k, pid in pids.items()}
         recording[0] = True
         t_start = time.monotonic()
         t_wall0 = time.time_ns()
@@ -262,10 +306,12 @@ def main(argv=None) -> int:
                 send()
         recording[0] = False
         t_wall1 = time.time_ns()
+        cpu1 = {k: cpu_seconds(pid) for k, pid in pids.items()}
         spin_until(lambda: False, 0.2)      # one more status
         counters1 = dict(status['values'])
         code = 0
     finally:
+        executor.shutdown()
         node.destroy_node()
         rclpy.try_shutdown()
         for proc in reversed(procs):
@@ -307,6 +353,15 @@ def main(argv=None) -> int:
               delta('deadline_misses'), delta('solver_failures'),
               counters1.get('solve_time_max_total'), counters1.get('solve_time_mean'),
               counters1.get('state')))
+    if len(windows) > 1:
+        w = np.array(windows)
+        dticks = np.diff(w[:, 0])
+        mean = float(np.sum(w[1:, 1] * dticks) / max(np.sum(dticks), 1.0))
+        print(f'ik_node step time over the window (status windows): mean {mean * 1e3:.3f} ms, '
+              f'max {w[1:, 2].max() * 1e3:.3f} ms')
+    print('CPU use over the window [% of one core]: ' + ', '.join(
+        f'{k} {100.0 * (cpu1[k] - cpu0[k]) / window:.0f}' for k in cpu0)
+        + ' (2 cores = 200 %)')
     verdict = cmd_st.get('on_time', 0.0) >= ON_TIME_GOAL
     print(f'goal on time >= {ON_TIME_GOAL} % (commands at the probe): '
           f'{"met" if verdict else "NOT met"}')

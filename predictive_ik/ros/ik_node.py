@@ -67,7 +67,8 @@ from predictive_ik.ros.conversions import arrays_to_trajectory_point, JointState
 from predictive_ik.ros.path_input import (approach_trajectory, BadInput, check_reachable,
                                           first_far_joint, geometric_path, JointStateCheck,
                                           parse_path, remaining_trajectory)
-from predictive_ik.ros.runner import parse_cli, qos_profile, run
+from predictive_ik.ros.runner import (add_runtime_arguments, parse_cli, parse_cpus,
+                                      qos_profile, run)
 from predictive_ik.ros.topics import JOINT_COMMAND, JOINT_STATES, PATH, SCALING, STATUS
 
 NODE_NAME = 'predictive_ik'
@@ -821,16 +822,16 @@ class IKNode(Node):
 
 def build_parser() -> argparse.ArgumentParser:
     """Command line of ``ik_node``: everything else is a ROS parameter (``--ros-args -p``)."""
-    return argparse.ArgumentParser(
+    return add_runtime_arguments(argparse.ArgumentParser(
         prog='ik_node', description=__doc__.split('\n')[0],
         epilog='parameters: config_file, frame_id, disable_gc, '
-               + ', '.join(NODE_PARAMETERS) + ', ' + ', '.join(CORE_RANGES))
+               + ', '.join(NODE_PARAMETERS) + ', ' + ', '.join(CORE_RANGES)))
 
 
 def main(args: Optional[Sequence[str]] = None) -> int:
     """Entry point of the ``ik_node`` executable."""
-    parse_cli(build_parser(), args)
-    return run(IKNode, args)
+    opts = parse_cli(build_parser(), args)
+    return run(IKNode, args, executor=opts.executor, cpus=parse_cpus(opts.cpus))
 
 
 if __name__ == '__main__':

@@ -40,7 +40,8 @@ from predictive_ik.config import load_config
 from predictive_ik.errors import InputError, PredictiveIKError
 from predictive_ik.ros.conversions import (arrays_to_joint_state, ns_to_time,
                                            trajectory_point_to_arrays)
-from predictive_ik.ros.runner import parse_cli, qos_profile, run
+from predictive_ik.ros.runner import (add_runtime_arguments, parse_cli, parse_cpus,
+                                      qos_profile, run)
 from predictive_ik.ros.topics import CLOCK, JOINT_COMMAND, JOINT_STATES, TCP_POSE
 from predictive_ik.sim import robot_plant
 from predictive_ik.sim.plant import TCP_SITE
@@ -277,17 +278,17 @@ class SimNode(Node):
 
 def build_parser() -> argparse.ArgumentParser:
     """Command line of ``sim_node``: everything else is a ROS parameter (``--ros-args -p``)."""
-    return argparse.ArgumentParser(
+    return add_runtime_arguments(argparse.ArgumentParser(
         prog='sim_node', description=__doc__.split('\n')[0],
         epilog='parameters: config_file, seed, realtime_factor, publish_clock, '
                'tcp_pose_decimation, command_timeout, frame_id, '
-               + ', '.join(f'sim.{name}' for name in SIM_PARAMETERS))
+               + ', '.join(f'sim.{name}' for name in SIM_PARAMETERS)))
 
 
 def main(args: Optional[Sequence[str]] = None) -> int:
     """Entry point of the ``sim_node`` executable."""
-    parse_cli(build_parser(), args)
-    return run(SimNode, args)
+    opts = parse_cli(build_parser(), args)
+    return run(SimNode, args, executor=opts.executor, cpus=parse_cpus(opts.cpus))
 
 
 if __name__ == '__main__':
