@@ -37,6 +37,7 @@ on meanwhile. The garbage collector is kept off the 1 ms path (frozen + disabled
 the 10 Hz status timer). Every published command is checked finite and within the limits.
 """
 import argparse
+import array
 from collections import deque
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import fields, replace
@@ -52,6 +53,7 @@ import numpy as np
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 ParameterType, SetParametersResult)
 from rclpy.node import Node
+from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
@@ -63,7 +65,8 @@ from predictive_ik.errors import ConfigError, InputError
 from predictive_ik.paths import Trajectory
 from predictive_ik.robot.kinematics import Kinematics
 from predictive_ik.robot.static_ik import static_ik
-from predictive_ik.ros.conversions import arrays_to_trajectory_point, JointStateMapper
+from predictive_ik.ros.conversions import JointStateMapper
+from predictive_ik.ros.joint_state_cdr import JointStateCdr
 from predictive_ik.ros.path_input import (approach_trajectory, BadInput, check_reachable,
                                           first_far_joint, geometric_path, JointStateCheck,
                                           parse_path, remaining_trajectory)
@@ -312,9 +315,16 @@ class IKNode(Node):
         self._periods = 0
         self._status_count = 0
 
-        # messages
+        # messages, built once; numpy views write the command's array('d') fields in place
         self._point = JointTrajectoryPoint()
+        self._point.positions = array.array('d', bytes(8 * self.n))
+        self._point.velocities = array.array('d', bytes(8 * self.n))
+        self._point.accelerations = array.array('d', bytes(8 * self.n))
+        self._point_views = tuple(np.frombuffer(a, dtype=float) for a in (
+            self._point.positions, self._point.velocities, self._point.accelerations))
+        self._point_time = self._point.time_from_start
         self._scaling = Float64()
+        self._clock_handle = self.get_clock().handle   # now() without a Time object per tick
         self._traj_msg = JointTrajectory()
         self._traj_msg.joint_names = list(self.joint_names)
         self._traj_msg.header.frame_id = self.frame_id
@@ -327,8 +337,10 @@ class IKNode(Node):
                                              qos_profile(COMMAND_DEPTH))
         self._status_pub = self.create_publisher(DiagnosticArray, STATUS,
                                                  qos_profile(STATUS_DEPTH))
+        # raw: the CDR bytes are read in place (joint_state_cdr), no message is built
+        self._state_cdr = JointStateCdr()
         self._state_sub = self.create_subscription(JointState, JOINT_STATES, self._on_state,
-                                                   qos_profile(STATE_DEPTH))
+                                                   qos_profile(STATE_DEPTH), raw=True)
         self._path_sub = self.create_subscription(
             Path, PATH, self._on_path, qos_profile(PATH_DEPTH, transient_local=True))
         self._stop_srv = self.create_service(Trigger, '~/stop', self._on_stop)
@@ -378,7 +390,20 @@ class IKNode(Node):
         else:
             logger.info(text)
 
-    def _on_state(self, msg: JointState) -> None:
+    def _on_state(self, raw) -> None:
+        """Read a joint state: serialized bytes (the raw subscription) or a JointState."""
+        if isinstance(raw, bytes):
+            msg = self._state_cdr.parse(raw)
+            if msg is None:                 # not plain little-endian CDR: let rclpy decode it
+                try:
+                    msg = deserialize_message(raw, JointState)
+                except Exception as exc:  # noqa: BLE001 - any decoding failure rejects it
+                    self.states_rejected += 1
+                    self._reject('JointState', f'{len(raw)} bytes',
+                                 f'cannot be deserialized: {exc}', throttle=True)
+                    return
+        else:
+            msg = raw
         try:
             self._check.read(msg)
         except BadInput as exc:
@@ -387,7 +412,7 @@ class IKNode(Node):
             return
         np.copyto(self.q_meas, self._check.q)
         np.copyto(self.qd_meas, self._check.qd)
-        self._state_ns = self.get_clock().now().nanoseconds
+        self._state_ns = self._clock_handle.get_now().nanoseconds
         if not self.have_state:
             self.have_state = True
             self.ctl.reset(self.q_meas)
@@ -676,7 +701,7 @@ class IKNode(Node):
 
     def _on_tick(self) -> None:
         t_start = time.perf_counter()
-        now_ns = self.get_clock().now().nanoseconds
+        now_ns = self._clock_handle.get_now().nanoseconds
         if self._last_tick_ns is not None:
             period = (now_ns - self._last_tick_ns) / NS_PER_S
             self._periods += 1
@@ -736,7 +761,12 @@ class IKNode(Node):
         else:
             np.copyto(self._last_q, cmd.q)
             s, sigma = cmd.s, cmd.sigma
-        arrays_to_trajectory_point(c3[0], c3[1], c3[2], sigma, msg=self._point)
+        pv = self._point_views
+        np.copyto(pv[0], c3[0])
+        np.copyto(pv[1], c3[1])
+        np.copyto(pv[2], c3[2])
+        self._point_time.sec, self._point_time.nanosec = divmod(int(sigma * NS_PER_S + 0.5),
+                                                                NS_PER_S)
         self._cmd_pub.publish(self._point)
         self._scaling.data = float(min(max(s, 0.0), 1.0))
         self._s_pub.publish(self._scaling)

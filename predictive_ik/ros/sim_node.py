@@ -19,8 +19,15 @@ Pacing: with ``realtime_factor`` f > 0, a 1-period timer runs as many ticks as t
 (monotonic) asks for, ``floor(f * elapsed / timestep)`` in all; a backlog above
 ``MAX_LAG_TICKS`` is dropped (logged) instead of being caught up. f = 0 steps as fast as the
 executor allows (use ``publish_clock`` and ``use_sim_time`` in the other nodes then).
+
+Tick cost (1 kHz): the JointState is built once; its position, velocity and effort fields are
+``array('d')`` buffers that numpy views write in place (no setter, no allocation), the stamp
+comes from the clock handle (no ``rclpy.time.Time`` per tick), and a command is copied from
+zero-copy views of its ``array('d')`` fields (the detailed validation of
+``trajectory_point_to_arrays`` runs only when a length or a value is wrong).
 """
 import argparse
+import array
 from dataclasses import replace
 import math
 import time
@@ -38,8 +45,7 @@ from trajectory_msgs.msg import JointTrajectoryPoint
 
 from predictive_ik.config import load_config
 from predictive_ik.errors import InputError, PredictiveIKError
-from predictive_ik.ros.conversions import (arrays_to_joint_state, ns_to_time,
-                                           trajectory_point_to_arrays)
+from predictive_ik.ros.conversions import ns_to_time, trajectory_point_to_arrays
 from predictive_ik.ros.runner import (add_runtime_arguments, parse_cli, parse_cpus,
                                       qos_profile, run)
 from predictive_ik.ros.topics import CLOCK, JOINT_COMMAND, JOINT_STATES, TCP_POSE
@@ -147,9 +153,17 @@ class SimNode(Node):
         self.failed = False
         self._last_command_tick = None
 
-        # preallocated messages
+        # preallocated messages; numpy views write the JointState's array('d') fields in place
         self._js = JointState()
         self._js.name = list(self.joint_names)
+        self._js.position = array.array('d', bytes(8 * self.n))
+        self._js.velocity = array.array('d', bytes(8 * self.n))
+        self._js.effort = array.array('d', bytes(8 * self.n))
+        self._js_q = np.frombuffer(self._js.position, dtype=float)
+        self._js_qd = np.frombuffer(self._js.velocity, dtype=float)
+        self._js_tau = np.frombuffer(self._js.effort, dtype=float)
+        self._js_stamp = self._js.header.stamp
+        self._clock_handle = self.get_clock().handle
         self._pose = PoseStamped()
         self._pose.header.frame_id = self.frame_id
         self._clock_msg = Clock()
@@ -209,16 +223,37 @@ class SimNode(Node):
 
     # ------------------------------------------------------------------ commands
     def _on_command(self, msg: JointTrajectoryPoint) -> None:
-        try:
-            trajectory_point_to_arrays(msg, self.n, *self._stage)
-        except InputError as exc:
-            self.get_logger().warn(f'joint command rejected: {exc}', throttle_duration_sec=1.0)
-            return
+        if not self._stage_command(msg):
+            try:
+                trajectory_point_to_arrays(msg, self.n, *self._stage)
+            except InputError as exc:
+                self.get_logger().warn(f'joint command rejected: {exc}',
+                                       throttle_duration_sec=1.0)
+                return
         np.copyto(self.q_ref, self._stage[0])
         np.copyto(self.qd_ref, self._stage[1])
         np.copyto(self.qdd_ref, self._stage[2])
         self.commands_received += 1
         self._last_command_tick = self.ticks
+
+    def _stage_command(self, msg: JointTrajectoryPoint) -> bool:
+        """Fast path: copy a well-formed command into the staging arrays; False otherwise.
+
+        Well-formed: ``array('d')`` fields, n positions, n or 0 velocities and accelerations
+        (0 -> zeros), all finite. Anything else goes to ``trajectory_point_to_arrays``.
+        """
+        n = self.n
+        for field, out in zip((msg.positions, msg.velocities, msg.accelerations), self._stage):
+            if not isinstance(field, array.array):
+                return False
+            if len(field) == n:
+                np.copyto(out, np.frombuffer(field, dtype=float))
+            elif len(field) == 0 and out is not self._stage[0]:
+                out.fill(0.0)
+            else:
+                return False
+        q, qd, qdd = self._stage
+        return math.isfinite(float(q.sum()) + float(qd.sum()) + float(qdd.sum()))
 
     # ------------------------------------------------------------------ simulation
     def _stale(self) -> bool:
@@ -248,15 +283,18 @@ class SimNode(Node):
     def _stamp_ns(self) -> int:
         if self.publish_clock:
             return int(round(self.plant.time * NS_PER_S))
-        return self.get_clock().now().nanoseconds
+        return self._clock_handle.get_now().nanoseconds     # the node clock, no Time object
 
     def _publish(self) -> None:
         stamp_ns = self._stamp_ns()
         if self._clock_pub is not None:
             ns_to_time(stamp_ns, self._clock_msg.clock)
             self._clock_pub.publish(self._clock_msg)
-        arrays_to_joint_state(self.joint_names, self.plant.q, self.plant.qd, self.plant.tau,
-                              stamp_ns=stamp_ns, msg=self._js)
+        plant = self.plant
+        np.copyto(self._js_q, plant.q)
+        np.copyto(self._js_qd, plant.qd)
+        np.copyto(self._js_tau, plant.tau)
+        self._js_stamp.sec, self._js_stamp.nanosec = divmod(stamp_ns, NS_PER_S)
         self._js_pub.publish(self._js)
         if self.ticks % self._decimation == 0:
             self.tcp_pose(self._pose)

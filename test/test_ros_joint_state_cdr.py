@@ -1,0 +1,63 @@
+"""The raw JointState reader agrees with rclpy's deserialisation, and falls back when unsure."""
+import array
+
+from hypothesis import given, settings, strategies as st
+import numpy as np
+import pytest
+from rclpy.serialization import deserialize_message, serialize_message
+from sensor_msgs.msg import JointState
+
+from predictive_ik.ros.joint_state_cdr import JointStateCdr
+
+NAMES = [f'iiwa_{k}' for k in range(1, 8)] + ['planar_1', 'planar_2']
+_text = st.text(st.characters(codec='utf-8', exclude_characters='\x00'), max_size=12)
+_floats = st.floats(allow_nan=False, width=64)
+
+
+def _message(names, frame_id, position, velocity, effort, stamp=(3, 4)):
+    msg = JointState()
+    msg.header.stamp.sec, msg.header.stamp.nanosec = stamp
+    msg.header.frame_id = frame_id
+    msg.name = list(names)
+    msg.position = array.array('d', position)
+    msg.velocity = array.array('d', velocity)
+    msg.effort = array.array('d', effort)
+    return msg
+
+
+def _assert_same(view, msg):
+    assert view.name == list(msg.name)
+    for field in ('position', 'velocity', 'effort'):
+        np.testing.assert_array_equal(getattr(view, field), np.array(getattr(msg, field)))
+    assert view.stamp_ns == msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+
+
+@settings(max_examples=200, deadline=None)
+@given(names=st.lists(_text, max_size=6), frame_id=_text,
+       arrays=st.lists(st.lists(_floats, max_size=5), min_size=3, max_size=3),
+       stamp=st.tuples(st.integers(-2 ** 31, 2 ** 31 - 1), st.integers(0, 999_999_999)))
+def test_matches_deserialize(names, frame_id, arrays, stamp):
+    msg = _message(names, frame_id, *arrays, stamp=stamp)
+    raw = serialize_message(msg)
+    _assert_same(JointStateCdr().parse(raw), deserialize_message(raw, JointState))
+
+
+def test_names_cached_and_changed():
+    parser = JointStateCdr()
+    q = np.arange(9.0)
+    first = parser.parse(serialize_message(_message(NAMES, 'world', q, -q, [])))
+    names = first.name
+    second = parser.parse(serialize_message(_message(NAMES, 'w', 2 * q, q, q)))
+    assert second.name is names          # same serialized names: the list is reused
+    np.testing.assert_array_equal(second.position, 2 * q)
+    np.testing.assert_array_equal(second.effort, q)
+    third = parser.parse(serialize_message(_message(NAMES[::-1], 'w', q, q, [])))
+    assert third.name == NAMES[::-1]
+    assert third.effort.size == 0
+
+
+@pytest.mark.parametrize('cut', [1, 3, 8, 20, 60, 150])
+def test_truncated_or_foreign_bytes_give_none(cut):
+    raw = serialize_message(_message(NAMES, 'world', np.ones(9), np.ones(9), np.ones(9)))
+    assert JointStateCdr().parse(raw[:-cut]) is None
+    assert JointStateCdr().parse(b'\x00\x00' + raw[2:]) is None      # big endian header
