@@ -36,7 +36,9 @@ Figures printed:
   The IK node does not echo the state it used, so both are estimates of the loop delay;
 * the IK node's own counters from its last status (late periods, slow steps, step times) and
   its mean step time over the window (status windows weighted by their ticks);
-* CPU use of each process over the window [% of one core] (``/proc/<pid>/stat`` utime + stime).
+* CPU use of each process over the window [% of one core] (``/proc/<pid>/stat`` utime + stime)
+  and of everything else on the machine (``/proc/stat`` busy time minus those three): work of
+  other engineers on the shared cores shows up there.
 """
 import argparse
 import os
@@ -69,6 +71,13 @@ NS_PER_S = 1_000_000_000
 PERCENTILES = (50.0, 99.0)
 #: Kernel clock ticks per second (units of utime / stime in /proc/<pid>/stat).
 CLK_TCK = os.sysconf('SC_CLK_TCK')
+
+
+def machine_busy_seconds() -> float:
+    """CPU time [s] spent busy by all CPUs so far (/proc/stat: all fields but idle, iowait)."""
+    with open('/proc/stat', encoding='ascii') as f:
+        values = [int(v) for v in f.readline().split()[1:8]]
+    return (sum(values) - values[3] - values[4]) / CLK_TCK
 
 
 def cpu_seconds(pid: int) -> float:
@@ -296,6 +305,7 @@ def main(argv=None) -> int:
         pids = {'sim_node': procs[0].proc.pid, 'ik_node': procs[1].proc.pid,
                 'probe': os.getpid()}
         cpu0 = {k: cpu_seconds(pid) for k, pid in pids.items()}
+        busy0 = machine_busy_seconds()
         recording[0] = True
         t_start = time.monotonic()
         t_wall0 = time.time_ns()
@@ -307,6 +317,7 @@ def main(argv=None) -> int:
         recording[0] = False
         t_wall1 = time.time_ns()
         cpu1 = {k: cpu_seconds(pid) for k, pid in pids.items()}
+        busy1 = machine_busy_seconds()
         spin_until(lambda: False, 0.2)      # one more status
         counters1 = dict(status['values'])
         code = 0
@@ -361,7 +372,8 @@ def main(argv=None) -> int:
               f'max {w[1:, 2].max() * 1e3:.3f} ms')
     print('CPU use over the window [% of one core]: ' + ', '.join(
         f'{k} {100.0 * (cpu1[k] - cpu0[k]) / window:.0f}' for k in cpu0)
-        + ' (2 cores = 200 %)')
+        + ', other processes {:.0f} (2 cores = 200 %)'.format(
+            100.0 * (busy1 - busy0 - sum(cpu1[k] - cpu0[k] for k in cpu0)) / window))
     verdict = cmd_st.get('on_time', 0.0) >= ON_TIME_GOAL
     print(f'goal on time >= {ON_TIME_GOAL} % (commands at the probe): '
           f'{"met" if verdict else "NOT met"}')

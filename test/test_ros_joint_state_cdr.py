@@ -7,7 +7,7 @@ import pytest
 from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import JointState
 
-from predictive_ik.ros.joint_state_cdr import JointStateCdr
+from predictive_ik.ros.joint_state_cdr import JointStateCdr, JointStateReader
 
 NAMES = [f'iiwa_{k}' for k in range(1, 8)] + ['planar_1', 'planar_2']
 _text = st.text(st.characters(codec='utf-8', exclude_characters='\x00'), max_size=12)
@@ -61,3 +61,40 @@ def test_truncated_or_foreign_bytes_give_none(cut):
     raw = serialize_message(_message(NAMES, 'world', np.ones(9), np.ones(9), np.ones(9)))
     assert JointStateCdr().parse(raw[:-cut]) is None
     assert JointStateCdr().parse(b'\x00\x00' + raw[2:]) is None      # big endian header
+
+
+def _reader():
+    lo, hi, vmax = -np.ones(9), np.ones(9), 2.0 * np.ones(9)
+    return JointStateReader(NAMES, lo, hi, vmax)
+
+
+def test_reader_orders_and_accepts_inside_the_bounds():
+    parser, reader = JointStateCdr(), _reader()
+    q = np.linspace(-0.9, 0.9, 9)
+    qd = np.linspace(-1.9, 1.9, 9)
+    order = [8, 0, 7, 1, 6, 2, 5, 3, 4]
+    names = [NAMES[k] for k in order] + ['extra']
+    msg = _message(names, 'world', list(q[order]) + [50.0], list(qd[order]) + [0.0], [])
+    assert reader.read(parser.parse(serialize_message(msg)))
+    np.testing.assert_array_equal(reader.q, q)
+    np.testing.assert_array_equal(reader.qd, qd)
+    assert reader.read(msg)                        # a deserialized message works too
+    assert reader.read(_message(NAMES, '', q, [], []))
+    np.testing.assert_array_equal(reader.qd, np.zeros(9))
+
+
+@pytest.mark.parametrize('k, q_k, qd_k', [(3, 1.01, 0.0), (0, -1.01, 0.0), (8, 0.0, 2.01),
+                                          (5, 0.0, -2.01), (2, np.nan, 0.0), (4, 0.0, np.inf)])
+def test_reader_declines_outside_the_bounds(k, q_k, qd_k):
+    q, qd = np.zeros(9), np.zeros(9)
+    q[k], qd[k] = q_k, qd_k
+    parser, reader = JointStateCdr(), _reader()
+    assert not reader.read(parser.parse(serialize_message(_message(NAMES, 'w', q, qd, []))))
+
+
+def test_reader_declines_malformed():
+    reader, q = _reader(), np.zeros(9)
+    assert not reader.read(_message(NAMES[:-1], 'w', q[:-1], [], []))        # missing joint
+    assert not reader.read(_message(NAMES + NAMES[:1], 'w', np.zeros(10), [], []))  # dup
+    assert not reader.read(_message(NAMES, 'w', q[:5], [], []))              # short position
+    assert not reader.read(_message(NAMES, 'w', q, q[:3], []))               # short velocity

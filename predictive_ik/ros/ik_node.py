@@ -66,7 +66,7 @@ from predictive_ik.paths import Trajectory
 from predictive_ik.robot.kinematics import Kinematics
 from predictive_ik.robot.static_ik import static_ik
 from predictive_ik.ros.conversions import JointStateMapper
-from predictive_ik.ros.joint_state_cdr import JointStateCdr
+from predictive_ik.ros.joint_state_cdr import JointStateCdr, JointStateReader
 from predictive_ik.ros.path_input import (approach_trajectory, BadInput, check_reachable,
                                           first_far_joint, geometric_path, JointStateCheck,
                                           parse_path, remaining_trajectory)
@@ -264,6 +264,9 @@ class IKNode(Node):
         self.ctl = make_controller(self.kin, robot, self.config.ik, self.config.solver)
         self._check = JointStateCheck(JointStateMapper(self.joint_names), robot.q_min,
                                       robot.q_max, robot.qd_max, POSITION_SLACK, VELOCITY_SLACK)
+        self._state_reader = JointStateReader(
+            self.joint_names, robot.q_min - POSITION_SLACK, robot.q_max + POSITION_SLACK,
+            robot.qd_max * (1.0 + VELOCITY_SLACK))
         self._lo = np.stack([robot.q_min, -robot.qd_max, -robot.qdd_max]) - LIMIT_GUARD
         self._hi = np.stack([robot.q_max, robot.qd_max, robot.qdd_max]) + LIMIT_GUARD
         self._cmd3 = np.zeros((3, self.n))
@@ -404,14 +407,19 @@ class IKNode(Node):
                     return
         else:
             msg = raw
-        try:
-            self._check.read(msg)
-        except BadInput as exc:
-            self.states_rejected += 1
-            self._reject(exc.field, exc.value, exc.reason, throttle=True)
-            return
-        np.copyto(self.q_meas, self._check.q)
-        np.copyto(self.qd_meas, self._check.qd)
+        fast = self._state_reader
+        if fast.read(msg):                  # well-formed and within the limits
+            np.copyto(self.q_meas, fast.q)
+            np.copyto(self.qd_meas, fast.qd)
+        else:                               # the detailed check names the bad field
+            try:
+                self._check.read(msg)
+            except BadInput as exc:
+                self.states_rejected += 1
+                self._reject(exc.field, exc.value, exc.reason, throttle=True)
+                return
+            np.copyto(self.q_meas, self._check.q)
+            np.copyto(self.qd_meas, self._check.qd)
         self._state_ns = self._clock_handle.get_now().nanoseconds
         if not self.have_state:
             self.have_state = True

@@ -104,6 +104,8 @@ class JointStateCdr:
             self.view.name = names
         view = self.view
         arrays = []
+        # one float64 view of the body (doubles are 8-aligned from its start), sliced below
+        doubles = np.frombuffer(raw, dtype=_DOUBLE, count=(size - HEADER) // 8, offset=HEADER)
         for _ in range(3):
             o += -(o - HEADER) % 4
             n = _U32.unpack_from(raw, o)[0]
@@ -114,8 +116,82 @@ class JointStateCdr:
             o += -(o - HEADER) % 8
             if o + 8 * n > size:
                 return None
-            arrays.append(np.frombuffer(raw, dtype=_DOUBLE, count=n, offset=o))
+            k = (o - HEADER) // 8
+            arrays.append(doubles[k:k + n])
             o += 8 * n
         view.position, view.velocity, view.effort = arrays
         view.stamp_ns = sec * NS_PER_S + nsec
         return view
+
+
+class JointStateReader:
+    """q [rad], qd [rad/s] in a wanted joint order from a JointState, one combined bound test.
+
+    The accepting fast path of :class:`predictive_ik.ros.path_input.JointStateCheck`: it
+    accepts exactly when ``lo <= q <= hi`` and ``|qd| <= qd_max`` hold for every joint (NaN
+    fails both), written as ``max(|x - c| * w) <= 1`` over ``x = (q, qd)``, ``c`` the centre
+    and ``1 / w`` the half width of the bounds. When it declines (False), the caller runs the
+    detailed check, which raises with the field and the value.
+
+    Args:
+        joint_names: wanted order (URDF order).
+        lo, hi: accepted positions [rad], (n,), slack included.
+        qd_max: accepted speed [rad/s], (n,), slack included.
+    """
+
+    def __init__(self, joint_names, lo, hi, qd_max):
+        """Set up the index map cache and the bounds."""
+        self.joint_names = tuple(joint_names)
+        n = len(self.joint_names)
+        self._x = np.zeros(2 * n)
+        self.q, self.qd = self._x[:n], self._x[n:]
+        lo2 = np.concatenate([lo, -np.asarray(qd_max, dtype=float)])
+        hi2 = np.concatenate([hi, qd_max])
+        self._centre = 0.5 * (lo2 + hi2)
+        self._weight = 2.0 / (hi2 - lo2)
+        self._tmp = np.zeros(2 * n)
+        self._names = None          # the name list object the index belongs to
+        self._index = np.zeros(n, dtype=np.intp)
+        self._identity = False
+
+    def _map(self, names) -> bool:
+        lookup = {name: k for k, name in enumerate(names)}
+        if len(lookup) != len(names) or any(j not in lookup for j in self.joint_names):
+            return False
+        self._index[:] = [lookup[j] for j in self.joint_names]
+        # names in the wanted order (what sim_node sends): a plain copy instead of a take
+        self._identity = len(names) == len(self.joint_names) and bool(
+            np.all(self._index == np.arange(len(self.joint_names))))
+        self._names = names
+        return True
+
+    def read(self, msg) -> bool:
+        """Fill :attr:`q`, :attr:`qd` (0 when absent) from ``msg``; False: not accepted."""
+        names = msg.name
+        # the parser hands over a new list when the names change, so the identity of a view's
+        # list is a valid cache key; other messages are mapped every time
+        if (names is not self._names or type(msg) is not JointStateView) \
+                and not self._map(names):
+            return False
+        m = len(names)
+        position, velocity = msg.position, msg.velocity
+        if len(position) != m:
+            return False
+        if self._identity:
+            np.copyto(self.q, position)
+        else:
+            np.take(position, self._index, out=self.q)
+        if len(velocity) == m:
+            if self._identity:
+                np.copyto(self.qd, velocity)
+            else:
+                np.take(velocity, self._index, out=self.qd)
+        elif len(velocity) == 0:
+            self.qd.fill(0.0)
+        else:
+            return False
+        t = self._tmp
+        np.subtract(self._x, self._centre, out=t)
+        np.abs(t, out=t)
+        t *= self._weight
+        return bool(t.max() <= 1.0)
