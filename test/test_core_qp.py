@@ -162,3 +162,33 @@ def test_kkt_certificate_confirms_daqp_and_rejects_a_perturbed_point():
     x_bad[0] += 0.5
     bad = kkt_certificate(d.P, d.q, d.A, d.l, d.u, x_bad)
     assert not (bad.ok and bad.max_step < 1e-3)
+
+
+def test_daqp_presolve_drops_only_rows_that_cannot_bind():
+    """Screened and unscreened DAQP give the same x, near the limits (rows kept) and away."""
+    rng = np.random.default_rng(13)
+    for near_limit in (False, True):
+        qp = make_qp()
+        z, J, v, ec, Je, rate = tick_data(rng, qp, scale=0.3)
+        if near_limit:          # joints 0 and 4 close to q_max, moving towards it
+            z[[0, 4], 0] = LIMITS.upper[0][[0, 4]] - 0.05
+            z[[0, 4], 1] = 0.2 * LIMITS.upper[1][[0, 4]]
+        qp.update(z, J, v, ec, Je, rate)
+        qp.set_weighted_cost(WEIGHTS)
+        screened = DaqpBackend(qp.data, CFG.solver)
+        x = np.zeros(qp.nv)
+        assert screened.solve(x, update_a=False).ok
+        n_static = qp.data.n_static
+        qp.data.n_static = 0                 # every row handed to DAQP
+        full = DaqpBackend(qp.data, CFG.solver)
+        qp.data.n_static = n_static
+        x_full = np.zeros(qp.nv)
+        assert full.solve(x_full, update_a=False).ok
+        np.testing.assert_allclose(x, x_full, atol=1e-9)
+        assert full.rows_used == qp.data.nc - qp.nv
+        assert screened.rows_used < full.rows_used
+        if near_limit:
+            assert screened.rows_used > 0
+        d = qp.data
+        ax = d.A @ x
+        assert np.all(ax >= d.l - 1e-9) and np.all(ax <= d.u + 1e-9)

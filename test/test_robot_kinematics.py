@@ -140,3 +140,20 @@ def test_reduced_permuted_model_equals_the_full_one(kin):
         np.testing.assert_allclose(sub.mass_matrix(q[cols]),
                                    kin.mass_matrix(q)[np.ix_(cols, cols)], atol=1e-12)
         np.testing.assert_allclose(sub.gravity(q[cols]), kin.gravity(q)[cols], atol=1e-10)
+
+
+def test_evaluate_poses_only_before_jacobians_from(kin):
+    Q = _random_q(7, 4)
+    kin.evaluate(_random_q(8, 4))
+    J_old, Je_old = kin.J[0].copy(), kin.Je[0].copy()
+    kin.evaluate(Q, jacobians_from=1)
+    for i, q in enumerate(Q):
+        p, rot = kin.tcp_pose(q)
+        np.testing.assert_allclose(kin.x[i], p, atol=1e-14)
+        np.testing.assert_allclose(kin.R[i], rot, atol=1e-14)
+        np.testing.assert_allclose(kin.xe[i], kin.elbow(q), atol=1e-14)
+        if i >= 1:
+            np.testing.assert_allclose(kin.J[i], kin.tcp_jacobian6(q), atol=1e-14)
+            np.testing.assert_allclose(kin.Je[i], kin.elbow_jacobian(q), atol=1e-14)
+    np.testing.assert_array_equal(kin.J[0], J_old)      # row 0: pose only
+    np.testing.assert_array_equal(kin.Je[0], Je_old)

@@ -13,12 +13,14 @@ import time
 import numpy as np
 
 from predictive_ik.config import IKConfig, RobotConfig, SolverConfig
+from predictive_ik.core import kernels
 from predictive_ik.core.formulation import PredictiveQP
 from predictive_ik.core.horizon import Integrator, make_horizon, parabolic_instants
 from predictive_ik.core.limits import braking_input, JointLimits
 from predictive_ik.core.orientation import rotation_error
 from predictive_ik.core.qp import make_backend
 from predictive_ik.errors import InputError
+from predictive_ik.paths.sampled import SampledTrajectory
 
 #: Largest state excess over a limit tolerated before a solution is replaced by braking
 #: (the QP keeps BOUND_MARGIN = 1e-6 inside the limits; the tests check limits to 1e-6).
@@ -107,15 +109,18 @@ class PredictiveIK:
         self.z = np.zeros((n, r))
         self.plan = np.zeros((self.horizon.c, n))
         self._plan_prev = np.zeros((self.horizon.c, n))
-        self._plan_sum = np.zeros((self.horizon.c, n))
-        self._plan_q = np.zeros((p, n))
-        self._half_F0 = 0.5 * self.horizon.Fs[0]
+        # q_hat of (18) from the mean of the last two plans (PREDICT_WITH_PLAN), else the free
+        # response only
+        self._half_F0 = np.ascontiguousarray(0.5 * self.horizon.Fs[0] * PREDICT_WITH_PLAN)
+        self._Ls0 = np.ascontiguousarray(self.horizon.Ls[0])
         self.x = np.zeros(self.qp.nv)
+        self._s_plan = self.x[self.qp.nu:]
         self._x_level = np.zeros(self.qp.nv)
         self._Q = np.zeros((p + 1, n))
-        self._v = np.zeros((p, self.m))
         self._xdes = np.zeros((p + 1, 3))
         self._xd_des = np.zeros((p + 1, 3))
+        # x'(sigma_i), a view for m = 3 (the angular part of a pose task is 0)
+        self._v = self._xd_des[1:] if self.m == 3 else np.zeros((p, self.m))
         self._sig_all = np.zeros(p + 1)
         self._inv_length = 1.0
         self._scaled_preview = ik.preview == 'scaled'
@@ -123,16 +128,21 @@ class PredictiveIK:
         self._Jm = kin.J[1:p + 1, :self.m, :]      # views: the kinematics writes them in place
         self._Jez = kin.Je[1:p + 1, 2, :]
         self._elbow_rate = np.zeros(p)
-        self._xd_rows = self._xd_des[1:, None, :]
-        self._xd_cols = self._xd_des[1:, :, None]
-        self._rate_col = self._elbow_rate.reshape(-1, 1, 1)
         self._u = np.zeros(n)
         self._z_next = np.zeros((n, r))
         self._u_lo, self._u_hi = self.limits.lower[r], self.limits.upper[r]
-        self._cq, self._cqd, self._h = self._safety_rows()
+        cq, cqd, h_safe = self._safety_rows()
+        # C (k n, n r) acting on z.reshape(-1) = (q_1, qd_1, .., q_2, ..): joint-major (15)
+        self._C_safe = np.zeros((cq.shape[0], n, n, r))
+        jj = np.arange(n)
+        self._C_safe[:, jj, jj, 0] = cq
+        if r >= 2:
+            self._C_safe[:, jj, jj, 1] = cqd
+        self._C_safe = self._C_safe.reshape(cq.shape[0] * n, n * r)
+        self._h = h_safe.reshape(-1)
         self._gap = np.zeros_like(self._h)
-        self._gap2 = np.zeros_like(self._h)
         self.trajectory = None
+        self._table = None
         self.R_des = np.eye(3)
         self.stop_requested = False
         self.s_cap = 1.0
@@ -183,6 +193,10 @@ class PredictiveIK:
         length = float(getattr(trajectory, 'length', 1.0))
         self._inv_length = 1.0 / length if length > 0.0 else 0.0
         self.trajectory = trajectory
+        # the 1 ms path interpolates a table (paths.sampled); a caller with a deadline builds
+        # it beforehand (the ROS node does, in its worker thread)
+        self._table = trajectory if isinstance(trajectory, SampledTrajectory) \
+            else SampledTrajectory(trajectory)
 
     def hold(self) -> None:
         """Drop the trajectory: brake to rest within the limits, then hold position."""
@@ -217,11 +231,10 @@ class PredictiveIK:
         else:
             ok = self._solve(measured_tcp)
             if ok:
-                np.minimum(self.x[:self.n], self._u_hi, out=self._u)
-                np.maximum(self._u, self._u_lo, out=self._u)
-                self._z_next[:] = self.z
-                self.integrator.step(self._z_next, self._u)
-                if self._unsafe(self._z_next):
+                excess = kernels.advance(self.x, self._u_lo, self._u_hi, self.z,
+                                         self.integrator.phi_t, self.integrator.gamma,
+                                         self._C_safe, self._h, self._z_next, self._u)
+                if excess > LIMIT_SLACK:
                     self._brake('unsafe')
                 else:
                     self.z[:] = self._z_next
@@ -256,14 +269,12 @@ class PredictiveIK:
         """Return True for a state beyond the limits by more than LIMIT_SLACK.
 
         The limits are (10)-(11) and the viability lines (23)-(24). Every test is a row
-        c_q q + c_qd qd <= h per joint (precomputed in _safety_rows).
+        c_q q + c_qd qd <= h per joint, all of them one product C z - h (see _safety_rows;
+        the tick does the same inside kernels.advance).
         """
-        np.multiply(self._cq, z[:, 0], out=self._gap)
-        if self.order >= 2:
-            np.multiply(self._cqd, z[:, 1], out=self._gap2)
-            self._gap += self._gap2
+        np.matmul(self._C_safe, z.reshape(-1), out=self._gap)
         self._gap -= self._h
-        return self._gap.max() > LIMIT_SLACK
+        return np.maximum.reduce(self._gap) > LIMIT_SLACK
 
     def _safety_rows(self):
         """Return the safety rows (c_q, c_qd, h), each (k, n).
@@ -294,14 +305,9 @@ class PredictiveIK:
 
     def _predict_and_evaluate(self) -> None:
         """q_hat(tau_i) = Ls[0] z0 + Fs[0] plan (14), then kinematics at [q0, q_hat]."""
-        h, Q = self.horizon, self._Q
-        Q[0] = self.z[:, 0]
-        np.matmul(h.Ls[0], self.z.T, out=Q[1:])
-        if PREDICT_WITH_PLAN:
-            np.add(self.plan, self._plan_prev, out=self._plan_sum)
-            np.matmul(self._half_F0, self._plan_sum, out=self._plan_q)
-            Q[1:] += self._plan_q
-        self.kin.evaluate(Q)
+        kernels.predict_configurations(self._Ls0, self.z, self._half_F0, self.plan,
+                                       self._plan_prev, self._Q)
+        self.kin.evaluate(self._Q, jacobians_from=1, poses_until=1)   # at q0: x, R for e_c
 
     def _task_terms(self, measured_tcp) -> None:
         """x'(sigma_i) of (19) at the previews, e_c at sigma0, |d eta / d sigma| for the elbow."""
@@ -313,21 +319,19 @@ class PredictiveIK:
             sig[1:] += sig[0]
         else:                        # (19): sigma0 + tau_i
             np.add(sig[0], self.horizon.tau, out=sig[1:])
-        self.trajectory.evaluate(sig, self._xdes, self._xd_des)
-        self._v[:, :3] = self._xd_des[1:]
+        self._table.evaluate(sig, self._xdes, self._xd_des)
+        if m != 3:
+            self._v[:, :3] = self._xd_des[1:]
         x_now = kin.x[0] if measured_tcp is None else measured_tcp
         np.subtract(self._xdes[0], x_now, out=self._ec[:3])
         if m == 6:
             self._ec[3:] = rotation_error(self.R_des, kin.R[0])
         self._ec *= self.cfg.clik_gain
         if self.cfg.secondary_task == 'elbow_height':
-            # |x'| = L |d eta / d sigma| for an arc-length path: the paper's elbow rate
-            np.matmul(self._xd_rows, self._xd_cols, out=self._rate_col)
-            np.sqrt(self._elbow_rate, out=self._elbow_rate)
-            self._elbow_rate *= self._inv_length
-            # like x', the elbow rate is per nominal second: scale it by the planned s_i, so
-            # that the arm stops moving in the null space when the timing law stops
-            self._elbow_rate *= self.x[self.qp.nu:]
+            # |x'| = L |d eta / d sigma| for an arc-length path: the paper's elbow rate; like
+            # x', it is per nominal second: scaled by the planned s_i, so that the arm stops
+            # moving in the null space when the timing law stops
+            kernels.elbow_rate(self._xd_des, self._s_plan, self._inv_length, self._elbow_rate)
 
     def _solve(self, measured_tcp) -> bool:
         self._predict_and_evaluate()

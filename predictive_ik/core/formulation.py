@@ -18,6 +18,7 @@ dynamics), measured by scripts/benchmark_formulations.py on X1 (T_tot 1 s, p = 3
 """
 import numpy as np
 
+from predictive_ik.core import kernels
 from predictive_ik.core.horizon import Horizon
 from predictive_ik.core.limits import JointLimits
 from predictive_ik.core.qp import QPData
@@ -76,8 +77,6 @@ class PredictiveQP:
         self.b1 = np.zeros(p * m)
         self._A1s_rows = np.arange(p * m)
         self._A1s_cols = self.nu + np.repeat(np.arange(p), m)
-        self._A1s_flat = self._A1s_rows * self.nv + self._A1s_cols
-        self._neg_vel = np.zeros(p * m)
         self.A2 = np.zeros((p, self.nv))
         self.A2[:, self.nu:] = np.eye(p)
         self.b2 = np.ones(p)
@@ -139,6 +138,7 @@ class PredictiveQP:
         self.data = QPData(np.ones((self.nv, self.nv), dtype=bool), a_mask)
         self.data.A[:] = A
         self.data.n_bounds = self.nv
+        self.data.n_static = self.n_fixed
         self.data.l[:self.nu] = np.tile(limits.lower[r], c)
         self.data.u[:self.nu] = np.tile(limits.upper[r], c)
         self.data.l[self.nu:self.nv] = 0.0
@@ -160,7 +160,6 @@ class PredictiveQP:
         # work buffers
         self._free = np.zeros((r + 1, p, n))             # L_d z0 for each d, per instant
         self._tmp_pn = np.zeros((p, n))
-        self._vel = np.zeros((p, m))
         margin = np.full((r, n), BOUND_MARGIN)
         if r == 3:   # with jerk as input, braking needs qdd^2 / (2 qddd) of velocity headroom
             margin[1] += limits.upper[2] ** 2 / (2.0 * limits.upper[3])
@@ -170,9 +169,7 @@ class PredictiveQP:
         self._varying_levels = ('task', 'secondary') if secondary == 'elbow_height' else ('task',)
         self._AtA = np.zeros((self.nv, self.nv))
         self._Atb = np.zeros(self.nv)
-        self._negL1s = -self.L1s
-        self._neg_qd_free = np.zeros((p, n))
-        self._neg_qd_col = self._neg_qd_free[:, :, None]
+        self._neg_qd_free = np.zeros((p, n))     # kernel work: qd_free
         self._affine_bounds()
 
     # ----------------------------------------------------------------- structure helpers
@@ -195,25 +192,22 @@ class PredictiveQP:
             views.append((self.R[rows], self.b[rows]))
             start += a.shape[0]
         (self.A1, self.b1), (self.A2, self.b2), (self.A3, self.b3), (self.A4, self.b4) = views
-        p, m, c, n = self.p, self.m, self.c, self.n
-        self._A1u = self.A1[:, :self.nu].reshape(p, m, c, n)
-        if self.secondary == 'elbow_height':
-            self._A3u = self.A3[:, :self.nu].reshape(p, c, n)
-        self._b1v = self.b1.reshape(p, m)
-        self._b1c = self.b1.reshape(p, m, 1)
-        self._b3c = self.b3.reshape(-1, 1, 1)
-        self._b4v = self.b4[self._vel_rows].reshape(p, n)
+        p, n = self.p, self.n
+        self._vel_row0 = self.level_rows['smoothing'].start + self._vel_rows.start
         self._sqrt_vel = np.sqrt(VELOCITY_SHARE)
         if self.secondary == 'joint_range':
             self._b3v = self.b3.reshape(p, n)
         self._row_w = np.zeros(self.R.shape[0])
         self._row_w_col = self._row_w[:, None]
-        self._RW = np.zeros_like(self.R)
+        self._n_varying = self.level_rows['secondary'].stop    # rows of w1..w3
+        self._P_const = np.zeros((self.nv, self.nv))
 
     def set_weights(self, weights) -> None:
-        """Row weights of (21) from {level: lambda}."""
+        """Row weights of (21) from {level: lambda}; sums the constant part of P once."""
         for name, rows in self.level_rows.items():
             self._row_w[rows] = weights.get(name, 0.0)
+        const = self.R[self._n_varying:]
+        self._P_const[:] = const.T @ (const * self._row_w_col[self._n_varying:])
 
     def set_weighted_cost(self, weights) -> None:
         """(21): P = sum_k w_k A_k' A_k, q = -sum_k w_k A_k' b_k for {level: w_k}."""
@@ -221,11 +215,13 @@ class PredictiveQP:
         self.weighted_cost()
 
     def weighted_cost(self) -> None:
-        """(21) with the weights of set_weights: P = R' W R, q = -R' W b."""
-        np.multiply(self.R, self._row_w_col, out=self._RW)
-        np.matmul(self._RW.T, self.R, out=self.data.P)
-        np.matmul(self._RW.T, self.b, out=self.data.q)
-        np.negative(self.data.q, out=self.data.q)
+        """(21) with the weights of set_weights: P = R' W R, q = -R' W b.
+
+        The rows after the secondary level (w4) never change: P = P_const + Rv' Wv Rv over
+        the first rows Rv only (kernels.weighted_cost).
+        """
+        kernels.weighted_cost(self.R, self.b, self._row_w, self._n_varying, self._P_const,
+                              self.data.P, self.data.q)
 
     def _task_mask(self) -> np.ndarray:
         mask = np.zeros((self.p * self.m, self.nv), dtype=bool)
@@ -285,35 +281,17 @@ class PredictiveQP:
             Je_z: (p, n) elbow-height Jacobian rows at q_hat(tau_i) (elbow_height only).
             elbow_rate: (p,) desired elbow z velocity |d eta / d sigma| (elbow_height only).
         """
-        # -L1 z0: minus the free response of the velocity at the instants (0 for r = 1)
-        if self.r >= 2:
-            np.matmul(self._negL1s, z0.T, out=self._neg_qd_free)
-            np.multiply(self._neg_qd_free, self._sqrt_vel, out=self._b4v)
-        # w1 (18)-(19): rows J_i F1 u - (x'_i + K e_c) s_i, target -J_i L1 z0
-        np.multiply(self.F1s[:, None, :, None], J[:, :, None, :], out=self._A1u)
-        if self.clik_scaled:            # (19): K e_c inside X', scaled by s_i
-            np.add(v, e_c_gain, out=self._vel)
-            np.negative(self._vel.reshape(-1), out=self._neg_vel)
-            np.put(self.A1, self._A1s_flat, self._neg_vel)
-            np.matmul(J, self._neg_qd_col, out=self._b1c)
-        else:                           # J qd_i - s_i x'_i = K e_c: the correction acts at s = 0
-            np.negative(v.reshape(-1), out=self._neg_vel)
-            np.put(self.A1, self._A1s_flat, self._neg_vel)
-            np.matmul(J, self._neg_qd_col, out=self._b1c)
-            self._b1v += e_c_gain
-        # w3
-        if self.secondary == 'elbow_height':
-            np.multiply(self.F1s[:, :, None], Je_z[:, None, :], out=self._A3u)
-            np.matmul(Je_z[:, None, :], self._neg_qd_col, out=self._b3c)
-            self.b3 += elbow_rate
-        elif self.secondary == 'joint_range':
+        elbow = self.secondary == 'elbow_height'
+        kernels.fill_residuals(self.R, self.b, self.F1s, self.L1s, z0, J, v, e_c_gain,
+                               self.clik_scaled, Je_z, elbow_rate,
+                               self.level_rows['secondary'].start if elbow else -1,
+                               self._vel_row0, self._sqrt_vel, self.nu, self._neg_qd_free)
+        if self.secondary == 'joint_range':
             np.matmul(self.Ls[0], z0.T, out=self._free[0])
             np.subtract(self._mid, self._free[0], out=self._b3v)
-        # bounds of (22) and (26): affine in z0, one product each for l and u
-        np.matmul(self._Gl_mat, z0.reshape(-1), out=self._l_flat)
-        self._l_flat += self._cl_flat
-        np.matmul(self._Gu_mat, z0.reshape(-1), out=self._u_flat)
-        self._u_flat += self._cu_flat
+        # bounds of (22) and (26): affine in z0
+        kernels.affine_bounds(self._Gl_mat, self._cl_flat, self._Gu_mat, self._cu_flat,
+                              z0.reshape(-1), self._l_flat, self._u_flat)
 
     def _bounds_direct(self, z0) -> None:
         """Bounds of (22) and (26) term by term (reference for the affine map)."""

@@ -122,14 +122,15 @@ class Integrator:
         self.order = order
         self.period = period
         phi, gamma = transition(period, order)
-        self._phi_t = np.ascontiguousarray(phi.T)
-        self._gamma = gamma
+        #: Phi' (r, r) and Gamma (r,): z_next = z Phi' + u Gamma'
+        self.phi_t = np.ascontiguousarray(phi.T)
+        self.gamma = gamma
         self._tmp = None
 
     def step(self, z: np.ndarray, u: np.ndarray) -> None:
         """Advance z (n, r) by one period with input u (n,), in place."""
         if self._tmp is None or self._tmp.shape != z.shape:
             self._tmp = np.empty_like(z)
-        np.matmul(z, self._phi_t, out=self._tmp)
-        np.multiply.outer(u, self._gamma, out=z)
+        np.matmul(z, self.phi_t, out=self._tmp)
+        np.multiply.outer(u, self.gamma, out=z)
         z += self._tmp

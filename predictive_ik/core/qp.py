@@ -6,6 +6,7 @@ The problem owner writes dense ``P`` (symmetric), ``q``, ``A``, ``l``, ``u`` in 
 structural non-zeros are fixed at construction by boolean masks, so a back end only gathers
 values through precomputed index maps (``np.take(..., out=)``) and never rebuilds structure.
 """
+import math
 import time
 from typing import NamedTuple
 
@@ -54,6 +55,9 @@ class QPData:
         self.Px = np.zeros(self.p_index.size)
         #: leading rows of A that are simple bounds on x (identity rows)
         self.n_bounds = 0
+        #: leading rows of A whose values never change after set-up (their bounds may); a back
+        #: end may drop those of them that no x within the simple bounds can violate
+        self.n_static = 0
         self.Ax = np.zeros(self.a_index.size)
 
     def gather(self) -> None:
@@ -133,46 +137,80 @@ class DaqpBackend:
     """DAQP, a dense dual active-set solver (exact to its tolerances), warm-started by duals.
 
     The first ``data.n_bounds`` rows of A must be the identity (simple bounds on x): DAQP takes
-    them as bounds, the remaining rows as general constraints.
-    The dense arrays are filled in place from the shared QPData.
+    them as bounds, the remaining rows as general constraints. The simple bounds given at
+    set-up are the outer box: later ones may only shrink inside it.
+
+    Presolve (exact): a static row a x in [l, u] (the rows before ``data.n_static``) whose range
+    over the outer box, [a+ lo + a- hi, a+ hi + a- lo], lies within [l, u] cannot be violated
+    by any x the solver may return, so it is left out of the tick's problem (its multiplier is
+    zero). DAQP's set-up (Cholesky of H, then every row through it) grows with the rows: on X1,
+    p = 3, a call took 72 us with the 81 general rows and 32 us with none (measured), and most
+    rows of (22)/(26) are far from their bounds on most ticks.
     """
 
     #: DAQP's exit flags that mean a solution (1 optimal, 2 soft optimal).
     _OK = (1, 2)
-    #: Finite stand-in for an infinite bound.
-    _INF = 1e20
 
     def __init__(self, data: QPData, settings: SolverConfig):
         import daqp
         self._daqp = daqp
         self.data = data
         self.settings = settings
-        nb = data.n_bounds
-        if not np.array_equal(data.A[:nb], np.eye(data.nv)[:nb]):
+        nb, nc, nv = data.n_bounds, data.nc, data.nv
+        if not np.array_equal(data.A[:nb], np.eye(nv)[:nb]):
             raise ConfigError('DAQP back end: the first n_bounds rows of A must be the identity')
         self._nb = nb
-        self._bu = np.empty(data.nc)
-        self._bl = np.empty(data.nc)
-        self._sense = np.zeros(data.nc, dtype=np.int32)
-        self._H = np.empty((data.nv, data.nv))
-        self._Ag = np.ascontiguousarray(data.A[nb:])
-        self._iu = np.triu_indices(data.nv, 1)
-        self._eq = np.zeros(data.nc, dtype=bool)
-        self._gap = np.zeros(data.nc)
+        ns = max(data.n_static, nb)
+        self._ns = ns                                  # general rows [nb, ns) are screened
+        static = data.A[nb:ns]
+        lo, hi = data.l[:nb], data.u[:nb]
+        with np.errstate(invalid='ignore'):            # 0 * inf for unbounded variables
+            pos, neg = np.maximum(static, 0.0), np.minimum(static, 0.0)
+            self._reach_hi = np.nan_to_num(pos @ hi + neg @ lo, nan=np.inf)
+            self._reach_lo = np.nan_to_num(pos @ lo + neg @ hi, nan=-np.inf)
+        self._A = data.A
+        self._keep = np.zeros(ns - nb, dtype=bool)
+        self._low = np.zeros(ns - nb, dtype=bool)
+        self._keep_prev = np.ones(ns - nb, dtype=bool)
+        self._changed = np.zeros(ns - nb, dtype=bool)
+        #: rows of data handed to DAQP: the box, the static rows kept, the dynamic rows
+        self._sel = np.arange(nc, dtype=np.intp)     # at first every row (keep_prev: all)
+        self._n = nc
+        # rows (u, l, lam) in data's row order, and the same gathered for DAQP
+        self._rows = np.zeros((3, nc))
+        self._red = np.zeros((3, nc))
+        self._sense_all = np.zeros(nc, dtype=np.int32)
+        self._sense = np.zeros(nc, dtype=np.int32)
+        self._eq = np.zeros(nc, dtype=bool)
+        self._gap = np.zeros(nc)
+        self._Ag = np.array(data.A[nb:])
+        self._H = np.empty((nv, nv))
         #: added to P's diagonal: 0 for a definite P, > 0 for the singular levels of (20)
         self.regularisation = 0.0
-        self._lam_prev = None
+        self._warm = False
+        self._status = {}
+        #: general rows in the last problem handed to DAQP (after the presolve)
+        self.rows_used = nc - nb
 
-    def _fill(self, equalities: bool) -> None:
-        d = self.data
-        self._H[:] = d.P                              # P is kept symmetric by its owner
-        np.minimum(d.u, self._INF, out=self._bu)
-        np.maximum(d.l, -self._INF, out=self._bl)
-        self._sense.fill(0)
-        if equalities:                                # lock rows of (20): l = u
-            np.subtract(self._bu, self._bl, out=self._gap)
-            np.less(self._gap, 1e-12, out=self._eq)
-            self._sense[self._eq] = 5
+    def _select(self, update_a: bool) -> None:
+        """Keep the static rows that some x in the outer box violates; refresh the maps."""
+        d, nb, ns = self.data, self._nb, self._ns
+        np.greater(self._reach_hi, d.u[nb:ns], out=self._keep)
+        np.less(self._reach_lo, d.l[nb:ns], out=self._low)
+        self._keep |= self._low
+        np.not_equal(self._keep, self._keep_prev, out=self._changed)
+        if np.logical_or.reduce(self._changed):
+            self._keep_prev[:] = self._keep
+            k = int(np.count_nonzero(self._keep))
+            sel = self._sel
+            sel[:nb] = np.arange(nb)
+            sel[nb:nb + k] = nb + np.flatnonzero(self._keep)    # only when the set changes
+            sel[nb + k:d.nc - ns + nb + k] = np.arange(ns, d.nc)
+            self._n = d.nc - (ns - nb) + k
+            update_a = True
+        if update_a:
+            n = self._n
+            np.take(self._A, self._sel[nb:n], axis=0, out=self._Ag[:n - nb], mode='clip')
 
     def solve(self, x_out: np.ndarray, update_a: bool = True) -> QPResult:
         """Solve the current values of data; the solution is written into x_out.
@@ -183,21 +221,41 @@ class DaqpBackend:
         with fresh copies it was right but no faster (185 against 170 us, measured).
         """
         t0 = time.perf_counter()
-        self._fill(update_a)
-        if update_a:
-            self._Ag[:] = self.data.A[self._nb:]
+        d, nb = self.data, self._nb
+        self._H[:] = d.P                              # P is kept symmetric by its owner
         if self.regularisation > 0.0:
-            self._H.flat[::self.data.nv + 1] += self.regularisation
-        warm = {} if self._lam_prev is None else {'dual_start': self._lam_prev}
-        x, _, flag, info = self._daqp.solve(self._H, self.data.q, self._Ag, self._bu, self._bl,
-                                            self._sense, iter_limit=2000, primal_tol=1e-9,
-                                            **warm)
-        ok = flag in self._OK and np.all(np.isfinite(x))
+            self._H.flat[::d.nv + 1] += self.regularisation
+        self._select(update_a)
+        n = self._n
+        sel = self._sel[:n]
+        rows, red = self._rows, self._red
+        rows[0] = d.u
+        rows[1] = d.l
+        np.take(rows, sel, axis=1, out=red[:, :n], mode='clip')
+        sense = self._sense[:n]
+        if update_a:                                  # lock rows of (20): l = u, equalities
+            np.subtract(d.u, d.l, out=self._gap)
+            np.less(self._gap, 1e-12, out=self._eq)
+            np.multiply(self._eq, 5, out=self._sense_all)
+            np.take(self._sense_all, sel, out=sense, mode='clip')
+        warm = {'dual_start': red[2, :n]} if self._warm else {}
+        x, _, flag, info = self._daqp.solve(self._H, d.q, self._Ag[:n - nb], red[0, :n],
+                                            red[1, :n], sense, iter_limit=2000,
+                                            primal_tol=1e-9, **warm)
+        self.rows_used = n - nb
+        ok = flag in self._OK and math.isfinite(np.add.reduce(x))
+        lam = info.get('lam') if ok and isinstance(info, dict) else None
         if ok:
             x_out[:] = x
-            self._lam_prev = info['lam'] if isinstance(info, dict) and 'lam' in info else None
+        self._warm = lam is not None
+        if self._warm:                                # back to data's row order
+            rows[2].fill(0.0)
+            np.put(rows[2], sel, lam, mode='clip')
         iters = int(info.get('iterations', 0)) if isinstance(info, dict) else 0
-        return QPResult(bool(ok), f'daqp:{flag}', iters, time.perf_counter() - t0)
+        status = self._status.get(flag)
+        if status is None:
+            status = self._status[flag] = f'daqp:{flag}'
+        return QPResult(bool(ok), status, iters, time.perf_counter() - t0)
 
 
 def make_backend(data: QPData, settings: SolverConfig):

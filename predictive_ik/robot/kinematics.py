@@ -87,14 +87,21 @@ class Kinematics:
 
     # ----------------------------------------------------------------------------------------
     # Hot path
-    def evaluate(self, Q: np.ndarray) -> int:
+    def evaluate(self, Q: np.ndarray, jacobians_from: int = 0,
+                 poses_until: Optional[int] = None) -> int:
         """Kinematics of the rows of ``Q`` into ``x, R, J, xe, Je`` rows ``0..k-1``.
 
-        Per row: forward kinematics, joint Jacobians, frame placements, and the frame Jacobians
-        J = [v; omega] of the task frame (6 x n) and the linear one of the secondary frame.
+        Per row: forward kinematics and the frame placements, then (rows i >= jacobians_from)
+        the joint Jacobians and the frame Jacobians J = [v; omega] of the task frame (6 x n)
+        and the linear one of the secondary frame. ``getFrameJacobian`` updates the placement
+        of its own frame, so no ``updateFramePlacements`` is needed on those rows.
 
         Args:
             Q: (k, n) joint positions [rad], k <= max_batch, ordered as ``joint_names``.
+            jacobians_from: first row whose Jacobians are wanted (earlier rows: poses only;
+                their J, Je rows are left as they were).
+            poses_until: rows from this one on get Jacobians only (x, R, xe left as they
+                were); None: every row gets its pose.
 
         Returns:
             k, the number of rows written.
@@ -113,19 +120,28 @@ class Kinematics:
         else:
             self._q[:k, self._to_pin] = Q
         model, data = self.model, self.data
+        poses = k if poses_until is None else poses_until
         for i in range(k):
+            if i < jacobians_from:
+                pin.framesForwardKinematics(model, data, self._q[i])
+                self.x[i] = self._p
+                self.R[i] = self._rot
+                if self._fid_e is not None:
+                    self.xe[i] = self._pe
+                continue
             pin.computeJointJacobians(model, data, self._q[i])
-            pin.updateFramePlacements(model, data)
-            self.x[i] = self._p
-            self.R[i] = self._rot
             jac = pin.getFrameJacobian(model, data, self._fid, REFERENCE_FRAME)
+            if i < poses:
+                self.x[i] = self._p
+                self.R[i] = self._rot
             if self._identity:
                 self.J[i] = jac
             else:
                 np.take(jac, self._from_pin, axis=1, out=self.J[i])
             if self._fid_e is not None:
-                self.xe[i] = self._pe
                 jac = pin.getFrameJacobian(model, data, self._fid_e, REFERENCE_FRAME)
+                if i < poses:
+                    self.xe[i] = self._pe
                 if self._identity:
                     self.Je[i] = jac[:3]
                 else:

@@ -1,0 +1,179 @@
+"""Compiled (numba) kernels of the 1 ms path: the QP values of one tick and the applied move.
+
+Why compiled: on these machines a numpy call on the tick's small arrays costs 1-2 us however
+little it computes, and the vectorised tick took some 200 of them (X1, p = 3: 0.35 ms a tick,
+against the 0.25 ms asked). Each kernel below replaces 5-20 such calls with one call of a few
+us; the arithmetic is that of the numpy expressions given in the docstrings. The kernels write
+into arrays allocated by their owners and allocate nothing. They are compiled on first use and
+cached on disk (numba ``cache=True``).
+"""
+from numba import njit
+import numpy as np
+
+#: numba options of every kernel: compiled once, cached, no Python objects inside.
+JIT = dict(cache=True, nogil=True, fastmath=False, boundscheck=False)
+
+
+@njit(**JIT)
+def predict_configurations(Ls0, z, half_F0, plan, plan_prev, Q):
+    """Q[0] = q0, Q[1 + i] = Ls0[i] z' + half_F0[i] (plan + plan_prev)  ((14), d = 0).
+
+    Args:
+        Ls0: (p, r) free response of q at the instants.
+        z: (n, r) state z0, z[:, d] = q^(d).
+        half_F0: (p, c) half the forced response of q (the mean of two plans).
+        plan, plan_prev: (c, n) the last two plans of moves.
+        Q: (p + 1, n) output [rad].
+    """
+    p, r = Ls0.shape
+    c, n = plan.shape
+    for j in range(n):
+        Q[0, j] = z[j, 0]
+    for i in range(p):
+        for j in range(n):
+            acc = 0.0
+            for k in range(r):
+                acc += Ls0[i, k] * z[j, k]
+            for m in range(c):
+                acc += half_F0[i, m] * (plan[m, j] + plan_prev[m, j])
+            Q[i + 1, j] = acc
+
+
+@njit(**JIT)
+def fill_residuals(R, b, F1s, L1s, z, J, v, ec, clik_scaled, Je_z, elbow_rate, elbow_row0,
+                   vel_row0, sqrt_vel, nu, qd_free):
+    """Write the tick's values of w1 (18)-(19), the elbow level w3 and w4's velocity targets.
+
+    With qd_free[i] = L1s[i] z' (the free velocity at tau_i) and the moves u (c n) in x:
+
+        w1 rows i m + a: R = F1s[i, c] J[i, a, :] over u_c, -(v[i, a] (+ K e_c,a)) on s_i;
+                         b = -J[i, a] qd_free[i] (+ K e_c,a if the correction is unscaled)
+        w3 rows (elbow_row0 >= 0): R = F1s[i, c] Je_z[i] over u_c,
+                         b = -Je_z[i] qd_free[i] + elbow_rate[i]
+        w4 rows vel_row0 + i n + j (r >= 2): b = -sqrt_vel qd_free[i, j]
+
+    Args:
+        R, b: the stacked residual (rows x nv) and its target; other entries are left as set.
+        F1s: (p, c) forced response of qd; L1s: (p, r) free response of qd.
+        z: (n, r) state z0.
+        J: (p, m, n) task Jacobians at q_hat(tau_i); v: (p, m) x'(sigma_i) [m/s];
+            ec: (m,) K e_c [m/s].
+        Je_z: (p, n) elbow-z Jacobian rows; elbow_rate: (p,) desired elbow z speed [m/s].
+        nu: number of move variables c n; qd_free: (p, n) work array.
+    """
+    p, c = F1s.shape
+    m, n = J.shape[1], J.shape[2]
+    r = z.shape[1]
+    for i in range(p):
+        for j in range(n):
+            acc = 0.0
+            for k in range(r):
+                acc += L1s[i, k] * z[j, k]
+            qd_free[i, j] = acc
+    for i in range(p):
+        for a in range(m):
+            row = i * m + a
+            for cc in range(c):
+                f = F1s[i, cc]
+                for j in range(n):
+                    R[row, cc * n + j] = f * J[i, a, j]
+            acc = 0.0
+            for j in range(n):
+                acc += J[i, a, j] * qd_free[i, j]
+            if clik_scaled:
+                R[row, nu + i] = -(v[i, a] + ec[a])
+                b[row] = -acc
+            else:
+                R[row, nu + i] = -v[i, a]
+                b[row] = ec[a] - acc
+    if elbow_row0 >= 0:
+        for i in range(p):
+            row = elbow_row0 + i
+            for cc in range(c):
+                f = F1s[i, cc]
+                for j in range(n):
+                    R[row, cc * n + j] = f * Je_z[i, j]
+            acc = 0.0
+            for j in range(n):
+                acc += Je_z[i, j] * qd_free[i, j]
+            b[row] = elbow_rate[i] - acc
+    if r >= 2:
+        for i in range(p):
+            for j in range(n):
+                b[vel_row0 + i * n + j] = -sqrt_vel * qd_free[i, j]
+
+
+@njit(**JIT)
+def elbow_rate(xd_des, s_plan, inv_length, out):
+    """out[i] = |x'(sigma_{i+1})| / L s_i: the paper's |d eta / d sigma|, scaled by s_i [1/s]."""
+    for i in range(out.shape[0]):
+        speed = np.sqrt(xd_des[i + 1, 0] ** 2 + xd_des[i + 1, 1] ** 2 + xd_des[i + 1, 2] ** 2)
+        out[i] = speed * inv_length * s_plan[i]
+
+
+@njit(**JIT)
+def affine_bounds(G_lo, c_lo, G_hi, c_hi, z_flat, lo, hi):
+    """Bounds of (22) and (26) for the state z: lo = G_lo z + c_lo, hi = G_hi z + c_hi."""
+    rows, cols = G_lo.shape
+    for i in range(rows):
+        a = c_lo[i]
+        bb = c_hi[i]
+        for k in range(cols):
+            a += G_lo[i, k] * z_flat[k]
+            bb += G_hi[i, k] * z_flat[k]
+        lo[i] = a
+        hi[i] = bb
+
+
+@njit(**JIT)
+def weighted_cost(R, b, w, n_varying, P_const, P, q):
+    """(21): P = P_const + Rv' W Rv over the first n_varying rows, q = -R' W b.
+
+    P_const holds the rows after n_varying (constant), summed once by the owner.
+    """
+    rows, nv = R.shape
+    for a in range(nv):
+        for c in range(a, nv):
+            acc = P_const[a, c]
+            for k in range(n_varying):
+                acc += w[k] * R[k, a] * R[k, c]
+            P[a, c] = acc
+            P[c, a] = acc
+    for a in range(nv):
+        q[a] = 0.0
+    for k in range(rows):
+        wb = w[k] * b[k]
+        if wb != 0.0:
+            for a in range(nv):
+                q[a] -= R[k, a] * wb
+
+
+@njit(**JIT)
+def advance(x, u_lo, u_hi, z, phi_t, gamma, C_safe, h_safe, z_next, u):
+    """Apply the first move: u = clip(x[:n]), z_next = z Phi' + u gamma'; return max(C z_next - h).
+
+    The return value is the largest excess over the limits and viability lines (23)-(24)
+    (rows of C_safe on the joint-major z_next, see PredictiveIK._safety_rows) [SI].
+    """
+    n, r = z.shape
+    for j in range(n):
+        v = x[j]
+        if v > u_hi[j]:
+            v = u_hi[j]
+        if v < u_lo[j]:
+            v = u_lo[j]
+        u[j] = v
+        for d in range(r):
+            acc = u[j] * gamma[d]
+            for k in range(r):
+                acc += z[j, k] * phi_t[k, d]
+            z_next[j, d] = acc
+    worst = -np.inf
+    rows = C_safe.shape[0]
+    for i in range(rows):
+        acc = -h_safe[i]
+        for k in range(n * r):
+            acc += C_safe[i, k] * z_next[k // r, k % r]
+        if acc > worst:
+            worst = acc
+    return worst
