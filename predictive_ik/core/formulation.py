@@ -165,10 +165,7 @@ class PredictiveQP:
             margin[1] += limits.upper[2] ** 2 / (2.0 * limits.upper[3])
         self._lo_d = (limits.lower[:r] + margin)[:, None, :]
         self._hi_d = (limits.upper[:r] - margin)[:, None, :]
-        self._cost_cache = {}      # hierarchical levels: constant A'A summed once
-        self._varying_levels = ('task', 'secondary') if secondary == 'elbow_height' else ('task',)
-        self._AtA = np.zeros((self.nv, self.nv))
-        self._Atb = np.zeros(self.nv)
+        self._cost_cache = {}      # hierarchical levels: (row weights, constant part of P)
         self._neg_qd_free = np.zeros((p, n))     # kernel work: qd_free
         self._affine_bounds()
 
@@ -363,50 +360,30 @@ class PredictiveQP:
     def set_cost(self, terms) -> None:
         """P = sum w A'A, q = -sum w A'b over (weight, level) pairs.
 
-        The A'A of levels whose A is constant (scaling, smoothing, joint range, minimum norm)
-        is summed once per distinct ``terms`` and cached; only the others are formed per tick.
+        Each distinct ``terms`` becomes a row-weight vector and the constant part of P (the
+        rows of w4), cached; the tick's sum is then kernels.weighted_cost.
         """
         key = tuple(terms)
         cached = self._cost_cache.get(key)
         if cached is None:
-            const = np.zeros((self.nv, self.nv))
-            varying = []
-            for w, level in terms:
-                A, b = self.level_terms(level)
-                if A.shape[0] == 0:
-                    continue
-                varies = level in self._varying_levels
-                if not varies:
-                    const += w * (A.T @ A)
-                varying.append((w, A, b, varies))
-            cached = self._cost_cache[key] = (const, varying)
-        const, varying = cached
-        P, q = self.data.P, self.data.q
-        P[:] = const
-        q[:] = 0.0
-        for w, A, b, varies in varying:
-            if varies:
-                np.matmul(A.T, A, out=self._AtA)
-                self._AtA *= w
-                P += self._AtA
-            np.matmul(A.T, b, out=self._Atb)
-            self._Atb *= w
-            q -= self._Atb
+            w = np.zeros(self.R.shape[0])
+            for weight, level in terms:
+                w[self.level_rows[level]] += weight
+            const = self.R[self._n_varying:]
+            cached = self._cost_cache[key] = (w, const.T @ (const * w[self._n_varying:, None]))
+        w, P_const = cached
+        kernels.weighted_cost(self.R, self.b, w, self._n_varying, P_const, self.data.P,
+                              self.data.q)
 
     def lock(self, level: str, x: np.ndarray, tol: float) -> None:
         """Keep level's residual within tol of its value at x in the later levels."""
+        d = self.data
         if level == 'scaling':        # s in [s* - tol, s* + tol], kept inside [0, cap]
-            cap = self.data.u[self.nu:self.nv]
-            s = np.clip(x[self.nu:self.nv], 0.0, cap)
-            self.data.l[self.nu:self.nv] = np.maximum(s - tol, 0.0)
-            np.minimum(s + tol, cap, out=cap)
+            kernels.lock_box(x, self.nu, self.nv, tol, d.l, d.u)
             return
-        A, _ = self.level_terms(level)
-        rows = self.lock_rows[level]
-        self.data.A[rows] = A
-        val = A @ x
-        self.data.l[rows] = val - tol
-        self.data.u[rows] = val + tol
+        rows, lock = self.level_rows[level], self.lock_rows[level]
+        kernels.lock_rows(self.R, rows.start, rows.stop - rows.start, x, tol, d.A, lock.start,
+                          d.l, d.u)
 
     def unlock_all(self) -> None:
         """Free every lock row (start of a tick in the hierarchical form)."""

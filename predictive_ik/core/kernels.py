@@ -177,3 +177,26 @@ def advance(x, u_lo, u_hi, z, phi_t, gamma, C_safe, h_safe, z_next, u):
         if acc > worst:
             worst = acc
     return worst
+
+
+@njit(**JIT)
+def lock_rows(R, row0, count, x, tol, A, lock_row0, lo, hi):
+    """Lock rows of (20): A[lock] = R[level], lo, hi = R[level] x -+ tol."""
+    nv = R.shape[1]
+    for k in range(count):
+        acc = 0.0
+        for j in range(nv):
+            a = R[row0 + k, j]
+            A[lock_row0 + k, j] = a
+            acc += a * x[j]
+        lo[lock_row0 + k] = acc - tol
+        hi[lock_row0 + k] = acc + tol
+
+
+@njit(**JIT)
+def lock_box(x, start, stop, tol, lo, hi):
+    """Lock simple bounds of (20): x_i in [x*_i - tol, x*_i + tol] within [lo_i, hi_i]."""
+    for i in range(start, stop):
+        v = min(max(x[i], lo[i]), hi[i])
+        lo[i] = max(v - tol, lo[i])
+        hi[i] = min(v + tol, hi[i])

@@ -10,6 +10,7 @@ import math
 import time
 from typing import NamedTuple
 
+from numba import njit
 import numpy as np
 import scipy.sparse as sp
 
@@ -145,7 +146,8 @@ class DaqpBackend:
     by any x the solver may return, so it is left out of the tick's problem (its multiplier is
     zero). DAQP's set-up (Cholesky of H, then every row through it) grows with the rows: on X1,
     p = 3, a call took 72 us with the 81 general rows and 32 us with none (measured), and most
-    rows of (22)/(26) are far from their bounds on most ticks.
+    rows of (22)/(26) are far from their bounds on most ticks. Dynamic rows (the lock rows of
+    (20)) are handed over only when bounded; l = u makes them equalities.
     """
 
     #: DAQP's exit flags that mean a solution (1 optimal, 2 soft optimal).
@@ -169,22 +171,18 @@ class DaqpBackend:
             self._reach_hi = np.nan_to_num(pos @ hi + neg @ lo, nan=np.inf)
             self._reach_lo = np.nan_to_num(pos @ lo + neg @ hi, nan=-np.inf)
         self._A = data.A
-        self._keep = np.zeros(ns - nb, dtype=bool)
-        self._low = np.zeros(ns - nb, dtype=bool)
-        self._keep_prev = np.ones(ns - nb, dtype=bool)
-        self._changed = np.zeros(ns - nb, dtype=bool)
-        #: rows of data handed to DAQP: the box, the static rows kept, the dynamic rows
-        self._sel = np.arange(nc, dtype=np.intp)     # at first every row (keep_prev: all)
-        self._n = nc
-        # rows (u, l, lam) in data's row order, and the same gathered for DAQP
-        self._rows = np.zeros((3, nc))
-        self._red = np.zeros((3, nc))
-        self._sense_all = np.zeros(nc, dtype=np.int32)
+        #: rows of data handed to DAQP: the box, the static rows kept, the bounded dynamic rows
+        self._sel = np.arange(nc, dtype=np.intp)
+        self._sel_new = np.zeros(nc, dtype=np.intp)
+        self._n = np.array([nc], dtype=np.intp)       # rows in _sel (kernel-written)
+        self._bu = np.zeros(nc)
+        self._bl = np.zeros(nc)
         self._sense = np.zeros(nc, dtype=np.int32)
-        self._eq = np.zeros(nc, dtype=bool)
-        self._gap = np.zeros(nc)
+        self._lam = np.zeros(nc)                       # multipliers, in _sel's order
+        self._lam_full = np.zeros(nc)
         self._Ag = np.array(data.A[nb:])
         self._H = np.empty((nv, nv))
+        self._H_diag = self._H.reshape(-1)[::nv + 1]
         #: added to P's diagonal: 0 for a definite P, > 0 for the singular levels of (20)
         self.regularisation = 0.0
         self._warm = False
@@ -192,55 +190,26 @@ class DaqpBackend:
         #: general rows in the last problem handed to DAQP (after the presolve)
         self.rows_used = nc - nb
 
-    def _select(self, update_a: bool) -> None:
-        """Keep the static rows that some x in the outer box violates; refresh the maps."""
-        d, nb, ns = self.data, self._nb, self._ns
-        np.greater(self._reach_hi, d.u[nb:ns], out=self._keep)
-        np.less(self._reach_lo, d.l[nb:ns], out=self._low)
-        self._keep |= self._low
-        np.not_equal(self._keep, self._keep_prev, out=self._changed)
-        if np.logical_or.reduce(self._changed):
-            self._keep_prev[:] = self._keep
-            k = int(np.count_nonzero(self._keep))
-            sel = self._sel
-            sel[:nb] = np.arange(nb)
-            sel[nb:nb + k] = nb + np.flatnonzero(self._keep)    # only when the set changes
-            sel[nb + k:d.nc - ns + nb + k] = np.arange(ns, d.nc)
-            self._n = d.nc - (ns - nb) + k
-            update_a = True
-        if update_a:
-            n = self._n
-            np.take(self._A, self._sel[nb:n], axis=0, out=self._Ag[:n - nb], mode='clip')
-
     def solve(self, x_out: np.ndarray, update_a: bool = True) -> QPResult:
         """Solve the current values of data; the solution is written into x_out.
 
-        update_a=False promises that A did not change and holds no equality rows (the weighted
-        form). The stateless call is used: daqp.Model keeps the arrays given at set-up and
-        rescales them in place, so in-place updates went wrong (bounds ignored, daqp 0.11);
-        with fresh copies it was right but no faster (185 against 170 us, measured).
+        update_a=False promises that A did not change (the weighted form). The stateless call
+        is used: daqp.Model keeps the arrays given at set-up and rescales them in place, so
+        in-place updates went wrong (bounds ignored, daqp 0.11); with fresh copies it was right
+        but no faster (185 against 170 us, measured).
         """
         t0 = time.perf_counter()
         d, nb = self.data, self._nb
         self._H[:] = d.P                              # P is kept symmetric by its owner
         if self.regularisation > 0.0:
-            self._H.flat[::d.nv + 1] += self.regularisation
-        self._select(update_a)
-        n = self._n
-        sel = self._sel[:n]
-        rows, red = self._rows, self._red
-        rows[0] = d.u
-        rows[1] = d.l
-        np.take(rows, sel, axis=1, out=red[:, :n], mode='clip')
-        sense = self._sense[:n]
-        if update_a:                                  # lock rows of (20): l = u, equalities
-            np.subtract(d.u, d.l, out=self._gap)
-            np.less(self._gap, 1e-12, out=self._eq)
-            np.multiply(self._eq, 5, out=self._sense_all)
-            np.take(self._sense_all, sel, out=sense, mode='clip')
-        warm = {'dual_start': red[2, :n]} if self._warm else {}
-        x, _, flag, info = self._daqp.solve(self._H, d.q, self._Ag[:n - nb], red[0, :n],
-                                            red[1, :n], sense, iter_limit=2000,
+            self._H_diag += self.regularisation
+        reduce_problem(d.A, d.u, d.l, self._reach_hi, self._reach_lo, nb, self._ns, self._sel,
+                       self._sel_new, self._n, update_a, self._Ag, self._bu, self._bl,
+                       self._sense, self._lam, self._lam_full)
+        n = int(self._n[0])
+        warm = {'dual_start': self._lam[:n]} if self._warm else {}
+        x, _, flag, info = self._daqp.solve(self._H, d.q, self._Ag[:n - nb], self._bu[:n],
+                                            self._bl[:n], self._sense[:n], iter_limit=2000,
                                             primal_tol=1e-9, **warm)
         self.rows_used = n - nb
         ok = flag in self._OK and math.isfinite(np.add.reduce(x))
@@ -248,14 +217,69 @@ class DaqpBackend:
         if ok:
             x_out[:] = x
         self._warm = lam is not None
-        if self._warm:                                # back to data's row order
-            rows[2].fill(0.0)
-            np.put(rows[2], sel, lam, mode='clip')
+        if self._warm:
+            self._lam[:n] = lam
         iters = int(info.get('iterations', 0)) if isinstance(info, dict) else 0
         status = self._status.get(flag)
         if status is None:
             status = self._status[flag] = f'daqp:{flag}'
         return QPResult(bool(ok), status, iters, time.perf_counter() - t0)
+
+
+#: A dynamic row whose bounds are this close is an equality (the lock rows of (20)).
+EQUALITY_GAP = 1e-12
+#: DAQP's constraint type of an equality.
+DAQP_EQUALITY = 5
+
+
+@njit(cache=True, nogil=True)
+def reduce_problem(A, u, lo, reach_hi, reach_lo, nb, ns, sel, sel_new, n_sel, update_a, Ag, bu,
+                   bl, sense, lam, lam_full):
+    """Write the tick's reduced problem for DAQP and keep the multipliers with their rows.
+
+    The problem is the box, the static rows that can bind and the bounded dynamic rows, of
+    A x in [lo, u]. A static row i in [nb, ns) is kept when reach_hi[i - nb] > u[i] or
+    reach_lo[i - nb] < lo[i]; a dynamic row (i >= ns) when one of its bounds is finite.
+    n_sel[0] holds the count.
+    """
+    nc = u.shape[0]
+    n = 0
+    for i in range(nb):
+        sel_new[n] = i
+        n += 1
+    for i in range(nb, ns):
+        if reach_hi[i - nb] > u[i] or reach_lo[i - nb] < lo[i]:
+            sel_new[n] = i
+            n += 1
+    for i in range(ns, nc):
+        if u[i] < np.inf or lo[i] > -np.inf:
+            sel_new[n] = i
+            n += 1
+    n_old = n_sel[0]
+    changed = n != n_old
+    if not changed:
+        for k in range(n):
+            if sel_new[k] != sel[k]:
+                changed = True
+                break
+    if changed:                      # multipliers follow their rows (0 for rows coming in)
+        lam_full[:] = 0.0
+        for k in range(n_old):
+            lam_full[sel[k]] = lam[k]
+        for k in range(n):
+            sel[k] = sel_new[k]
+            lam[k] = lam_full[sel_new[k]]
+        n_sel[0] = n
+    for k in range(n):
+        row = sel[k]
+        bu[k] = u[row]
+        bl[k] = lo[row]
+        sense[k] = DAQP_EQUALITY if row >= ns and u[row] - lo[row] < EQUALITY_GAP else 0
+    if update_a or changed:
+        for k in range(nb, n):
+            row = sel[k]
+            for j in range(A.shape[1]):
+                Ag[k - nb, j] = A[row, j]
 
 
 def make_backend(data: QPData, settings: SolverConfig):
