@@ -203,3 +203,16 @@ def test_osqp_backend_runs_within_limits(kin, q_x1, formulation):
     log = run_closed_loop(ctl, Trajectory(path_x1(), 1.0), q_x1, t_max=0.3)
     assert_within_limits(log, cfg.robot)
     assert ctl.stats.ticks == len(log.t)
+
+
+def test_warm_up_leaves_the_controller_idle_at_q(kin, q_x1):
+    ctl = make_controller(kin, CFG.robot, CFG.ik, CFG.solver)
+    ctl.warm_up(q_x1)
+    assert ctl.trajectory is None and ctl.stats.ticks == 0 and ctl.stats.failures == 0
+    np.testing.assert_array_equal(ctl.z[:, 0], q_x1)
+    np.testing.assert_array_equal(ctl.z[:, 1:], 0.0)
+    cmd = ctl.step()                                  # idle: holds q
+    np.testing.assert_allclose(cmd.q, q_x1, atol=1e-15)
+    ctl.start(Trajectory(path_x1(), 2.0), q_x1)       # and a path runs from there
+    for _ in range(50):
+        assert ctl.step().ok

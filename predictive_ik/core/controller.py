@@ -21,6 +21,8 @@ from predictive_ik.core.orientation import rotation_error
 from predictive_ik.core.qp import make_backend
 from predictive_ik.errors import InputError
 from predictive_ik.paths.sampled import SampledTrajectory
+from predictive_ik.paths.spline import SplinePath
+from predictive_ik.paths.trajectory import Trajectory
 
 #: Largest state excess over a limit tolerated before a solution is replaced by braking
 #: (the QP keeps BOUND_MARGIN = 1e-6 inside the limits; the tests check limits to 1e-6).
@@ -30,6 +32,10 @@ LIMIT_SLACK = 1e-7
 #: plan fed each other into a period-2 oscillation of the move (measured on X1, 2 s: 1325 jumps
 #: of the move > 5 rad/s^2 in one tick, 944 reversed within 5 ticks; with the mean: 36 and 25).
 PREDICT_WITH_PLAN = True
+#: warm_up: ticks, and the segment (offset [m], nominal duration [s]) they run on.
+WARM_UP_TICKS = 3
+WARM_UP_SEGMENT = np.array([0.0, 0.0, 1e-3])
+WARM_UP_DURATION = 0.1
 #: Smallest rate used by the scaled preview, so that the preview never collapses onto sigma0.
 PREVIEW_MIN_S = 0.05
 #: Diagonal added to the singular Hessians of the earlier levels of (20) for DAQP; it picks one
@@ -181,6 +187,22 @@ class PredictiveIK:
         self.stop_requested = False
         self.kin.evaluate(self.z[None, :, 0])
         self.R_des = self.kin.R[0].copy()
+
+    def warm_up(self, q, ticks: int = WARM_UP_TICKS) -> None:
+        """Run a few ticks on a 1 mm segment from q, then rest at q with fresh statistics.
+
+        The first tick compiles (or loads from numba's disk cache, 0.4 s measured) the
+        kernels; a node calls this before its timer starts so that no tick pays for it.
+        """
+        self.kin.evaluate(np.asarray(q, dtype=float)[None, :])
+        x0 = self.kin.x[0].copy()
+        segment = SplinePath(np.stack([x0, x0 + WARM_UP_SEGMENT]))
+        self.start(Trajectory(segment, WARM_UP_DURATION), q)
+        for _ in range(ticks):
+            self.step()
+        self.hold()
+        self.reset(q)
+        self.stats = Stats()
 
     def follow(self, trajectory) -> None:
         """Switch to a new trajectory from the current reference state (preemption)."""
