@@ -6,7 +6,7 @@ Usage (from the repository root)::
     source scripts/env.sh
     .venv/bin/python scripts/benchmark_realtime.py [--duration 30] [--t-tot 2] [--no-stamped]
         [--executor events|single] [--probe-executor events|single] [--probe-nice N]
-        [--cpus-sim LIST] [--cpus-ik LIST] [--cpus-probe LIST]
+        [--cpus-sim LIST] [--cpus-ik LIST] [--cpus-probe LIST] [--rt-priority N]
 
 Run it under ``flock /tmp/bench.lock`` on a shared machine so that benchmarks never overlap.
 
@@ -37,8 +37,8 @@ Figures printed:
 * the IK node's own counters from its last status (late periods, slow steps, step times) and
   its mean step time over the window (status windows weighted by their ticks);
 * CPU use of each process over the window [% of one core] (``/proc/<pid>/stat`` utime + stime)
-  and of everything else on the machine (``/proc/stat`` busy time minus those three): work of
-  other engineers on the shared cores shows up there.
+  and of every other process alive at the end (work of other engineers on the shared cores
+  shows up there; processes that ended within the window are missed).
 """
 import argparse
 import os
@@ -62,6 +62,9 @@ DISCOVERY_TIMEOUT = 30.0
 START_TIMEOUT = 20.0
 #: A path is sent again at most this often [s] (the IK node needs ~0.3 s to prepare one).
 RESEND_MIN_INTERVAL = 1.0
+#: ik_node max_start_distance in the benchmark [m]: the workspace is ~2 m across (its range
+#: maximum), so that a stopped robot is always brought back by an approach.
+MAX_START_DISTANCE = 2.0
 #: States of the IK node in which a new path is sent.
 RESEND_STATES = ('done', 'idle')
 #: Offset of the header stamp in a CDR message with a Header first: 4-byte encapsulation.
@@ -73,11 +76,16 @@ PERCENTILES = (50.0, 99.0)
 CLK_TCK = os.sysconf('SC_CLK_TCK')
 
 
-def machine_busy_seconds() -> float:
-    """CPU time [s] spent busy by all CPUs so far (/proc/stat: all fields but idle, iowait)."""
-    with open('/proc/stat', encoding='ascii') as f:
-        values = [int(v) for v in f.readline().split()[1:8]]
-    return (sum(values) - values[3] - values[4]) / CLK_TCK
+def all_cpu_seconds() -> dict:
+    """CPU time [s] (user + system) of every process now visible in /proc, by pid."""
+    out = {}
+    for entry in os.listdir('/proc'):
+        if entry.isdigit():
+            try:
+                out[int(entry)] = cpu_seconds(int(entry))
+            except (OSError, IndexError, ValueError):
+                pass
+    return out
 
 
 def cpu_seconds(pid: int) -> float:
@@ -162,6 +170,9 @@ def main(argv=None) -> int:
                    help='do not enable the stamped predictive_ik/joint_trajectory')
     p.add_argument('--relaxed', action='store_true',
                    help='ik_node state_timeout 0.2 s, drift_tolerance 0.3 rad (as the demo)')
+    p.add_argument('--max-start-distance', type=float, default=MAX_START_DISTANCE,
+                   help='ik_node max_start_distance [m] (default %(default)s: a path resent '
+                        'after a stop is approached, not rejected)')
     p.add_argument('--nice', type=int, default=0,
                    help='niceness increment of sim_node, ik_node and the probe (< 0: root)')
     p.add_argument('--log-dir', default=None, help='node logs (default: a temporary folder)')
@@ -171,6 +182,9 @@ def main(argv=None) -> int:
                    help='executor of the probe (default: --executor)')
     p.add_argument('--probe-nice', type=int, default=0,
                    help='extra niceness increment of the probe only')
+    p.add_argument('--rt-priority', type=int, default=0, metavar='N',
+                   help='SCHED_FIFO priority of sim_node and ik_node (their --rt-priority; '
+                        'the probe stays at normal priority)')
     for name in ('sim', 'ik', 'probe'):
         p.add_argument(f'--cpus-{name}', default='', metavar='LIST',
                        help=f'pin the {name} process to these CPUs (e.g. 1; default none)')
@@ -198,11 +212,15 @@ def main(argv=None) -> int:
 
     def node_argv(name, cpus):
         return [executable(name), '--executor', args.executor] + (
-            ['--cpus', cpus] if cpus else [])
+            ['--cpus', cpus] if cpus else []) + (
+            ['--rt-priority', str(args.rt_priority)] if args.rt_priority else [])
 
     ik_args = node_argv('ik_node', args.cpus_ik) + ['--ros-args']
     if not args.no_stamped:
         ik_args += ['-p', 'publish_joint_trajectory:=true']
+    # a path resent after a stop (drift, stale state) starts where the robot stopped: it gets an
+    # approach instead of a rejection, so the IK keeps stepping on a trajectory all the window
+    ik_args += ['-p', f'max_start_distance:={args.max_start_distance}']
     if args.relaxed:
         ik_args += ['-p', f'state_timeout:={DEMO_STATE_TIMEOUT}',
                     '-p', f'drift_tolerance:={DEMO_DRIFT_TOLERANCE}']
@@ -305,7 +323,7 @@ def main(argv=None) -> int:
         pids = {'sim_node': procs[0].proc.pid, 'ik_node': procs[1].proc.pid,
                 'probe': os.getpid()}
         cpu0 = {k: cpu_seconds(pid) for k, pid in pids.items()}
-        busy0 = machine_busy_seconds()
+        all0 = all_cpu_seconds()
         recording[0] = True
         t_start = time.monotonic()
         t_wall0 = time.time_ns()
@@ -317,7 +335,7 @@ def main(argv=None) -> int:
         recording[0] = False
         t_wall1 = time.time_ns()
         cpu1 = {k: cpu_seconds(pid) for k, pid in pids.items()}
-        busy1 = machine_busy_seconds()
+        all1 = all_cpu_seconds()
         spin_until(lambda: False, 0.2)      # one more status
         counters1 = dict(status['values'])
         code = 0
@@ -372,8 +390,16 @@ def main(argv=None) -> int:
               f'max {w[1:, 2].max() * 1e3:.3f} ms')
     print('CPU use over the window [% of one core]: ' + ', '.join(
         f'{k} {100.0 * (cpu1[k] - cpu0[k]) / window:.0f}' for k in cpu0)
-        + ', other processes {:.0f} (2 cores = 200 %)'.format(
-            100.0 * (busy1 - busy0 - sum(cpu1[k] - cpu0[k] for k in cpu0)) / window))
+        + ', other processes {:.0f} (2 cores = 200 %)'.format(100.0 * sum(
+            t - all0.get(pid, 0.0) for pid, t in all1.items()
+            if pid not in pids.values()) / window))
+    log = procs[1].log_path.read_text(encoding='utf-8', errors='replace')
+    print('ik_node log (whole run): {} stops on stale joint_states, {} on drift, {} paths '
+          'started, {} rejected inputs'.format(
+              log.count('state stopping: stale'), log.count('state stopping: measured state '
+                                                            'drifted'),
+              log.count('started a path') + log.count('preempted by a path'),
+              log.count('rejected ')))
     verdict = cmd_st.get('on_time', 0.0) >= ON_TIME_GOAL
     print(f'goal on time >= {ON_TIME_GOAL} % (commands at the probe): '
           f'{"met" if verdict else "NOT met"}')

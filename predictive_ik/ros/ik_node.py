@@ -70,8 +70,8 @@ from predictive_ik.ros.joint_state_cdr import JointStateCdr, JointStateReader
 from predictive_ik.ros.path_input import (approach_trajectory, BadInput, check_reachable,
                                           first_far_joint, geometric_path, JointStateCheck,
                                           parse_path, remaining_trajectory)
-from predictive_ik.ros.runner import (add_runtime_arguments, parse_cli, parse_cpus,
-                                      qos_profile, run)
+from predictive_ik.ros.runner import (add_runtime_arguments, normal_priority, parse_cli,
+                                      parse_cpus, qos_profile, run)
 from predictive_ik.ros.topics import JOINT_COMMAND, JOINT_STATES, PATH, SCALING, STATUS
 
 NODE_NAME = 'predictive_ik'
@@ -349,7 +349,9 @@ class IKNode(Node):
         self._stop_srv = self.create_service(Trigger, '~/stop', self._on_stop)
         self._cancel_srv = self.create_service(Trigger, '~/cancel', self._on_cancel)
         self.add_on_set_parameters_callback(self._on_set_parameters)
-        self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix='ik_path')
+        # the worker runs at normal priority even when the node runs under SCHED_FIFO
+        self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix='ik_path',
+                                        initializer=normal_priority)
         self._tick_timer = self.create_timer(self.T, self._on_tick)
         self._status_timer = self.create_timer(STATUS_PERIOD, self._on_status)
 
@@ -869,7 +871,8 @@ def build_parser() -> argparse.ArgumentParser:
 def main(args: Optional[Sequence[str]] = None) -> int:
     """Entry point of the ``ik_node`` executable."""
     opts = parse_cli(build_parser(), args)
-    return run(IKNode, args, executor=opts.executor, cpus=parse_cpus(opts.cpus))
+    return run(IKNode, args, executor=opts.executor, cpus=parse_cpus(opts.cpus),
+               rt_priority=opts.rt_priority)
 
 
 if __name__ == '__main__':

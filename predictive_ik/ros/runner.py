@@ -20,7 +20,12 @@ Executors (``--executor``, :func:`add_runtime_arguments`):
   section 2).
 
 ``MultiThreadedExecutor`` is not offered: it runs at 2-14 Hz in this rclpy (notes section 2).
-``--cpus`` pins the process to a set of CPUs (``os.sched_setaffinity``) before the node exists.
+``--cpus`` pins the process to a set of CPUs (``os.sched_setaffinity``) and ``--rt-priority``
+puts it under SCHED_FIFO at that priority (needs CAP_SYS_NICE; refused -> a warning), both
+before ``rclpy.init`` so that the DDS threads inherit them. Threads doing long background work
+(the IK node's path preparation) call :func:`normal_priority` first. The kernel's real-time
+throttling (``sched_rt_runtime_us``, 95 % by default) keeps a busy FIFO process from starving
+the rest of the machine.
 """
 import argparse
 import importlib
@@ -83,9 +88,46 @@ def parse_cpus(text: str) -> List[int]:
     return sorted(cpus)
 
 
+#: Highest SCHED_FIFO priority accepted on the command line (Linux range 1..99).
+RT_PRIORITY_MAX = 99
+
+
+def set_rt_priority(priority: int) -> bool:
+    """Put the calling thread (and the threads it creates later) under SCHED_FIFO.
+
+    Args:
+        priority: 1..RT_PRIORITY_MAX; 0 leaves the scheduling alone.
+
+    Returns:
+        True when the policy was set; False when 0 or refused (a warning on stderr).
+
+    Raises:
+        InputError: a priority outside 0..RT_PRIORITY_MAX.
+    """
+    if not 0 <= priority <= RT_PRIORITY_MAX:
+        raise InputError(f'--rt-priority must be in 0..{RT_PRIORITY_MAX}, got {priority}')
+    if priority == 0:
+        return False
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+    except (OSError, AttributeError) as exc:
+        print(f'--rt-priority {priority} refused ({exc}); normal scheduling', file=sys.stderr)
+        return False
+    return True
+
+
+def normal_priority() -> None:
+    """Put the calling thread back under SCHED_OTHER (a worker thread of a FIFO process)."""
+    try:
+        if os.sched_getscheduler(0) != os.SCHED_OTHER:
+            os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+    except (OSError, AttributeError):
+        pass
+
+
 def add_runtime_arguments(parser: argparse.ArgumentParser,
                           default_executor: str = EVENTS) -> argparse.ArgumentParser:
-    """Add ``--executor {events,single}`` and ``--cpus LIST`` to ``parser``; return it."""
+    """Add ``--executor {events,single}``, ``--cpus LIST``, ``--rt-priority N``; return it."""
     parser.add_argument('--executor', choices=EXECUTORS, default=default_executor,
                         help=f'rclpy executor (default {default_executor}): events = '
                              'rclpy.experimental.EventsExecutor (C++ loop, main thread), '
@@ -93,6 +135,9 @@ def add_runtime_arguments(parser: argparse.ArgumentParser,
     parser.add_argument('--cpus', default='', metavar='LIST',
                         help='pin the process to these CPUs, e.g. 1 or 0,1 (default: no '
                              'pinning, the kernel schedules)')
+    parser.add_argument('--rt-priority', type=int, default=0, metavar='N',
+                        help=f'SCHED_FIFO priority 1..{RT_PRIORITY_MAX} (needs CAP_SYS_NICE; '
+                             'default 0: normal scheduling)')
     return parser
 
 
@@ -163,7 +208,7 @@ class StopFlag:
 
 
 def run(make_node: Callable[[], object], args: Optional[List[str]] = None,
-        executor: str = SINGLE, cpus: Sequence[int] = ()) -> int:
+        executor: str = SINGLE, cpus: Sequence[int] = (), rt_priority: int = 0) -> int:
     """Init rclpy with ``args``, build the node with ``make_node()``, spin until shutdown.
 
     Args:
@@ -172,12 +217,14 @@ def run(make_node: Callable[[], object], args: Optional[List[str]] = None,
         args: command-line arguments (``sys.argv[1:]`` when None), ROS arguments included.
         executor: executor name, see :func:`make_executor`.
         cpus: CPUs to pin the process to (empty: no pinning), see :func:`parse_cpus`.
+        rt_priority: SCHED_FIFO priority (0: normal scheduling), see :func:`set_rt_priority`.
 
     Returns:
         Process exit code (0).
     """
     if cpus:
         os.sched_setaffinity(0, set(cpus))
+    set_rt_priority(rt_priority)
     stop = StopFlag().install()
     rclpy.init(args=sys.argv if args is None else ['prog'] + list(args),
                signal_handler_options=SignalHandlerOptions.NO)

@@ -326,7 +326,8 @@ def build_parser() -> argparse.ArgumentParser:
 def main(args: Optional[Sequence[str]] = None) -> int:
     """Entry point of the ``sim_node`` executable."""
     opts = parse_cli(build_parser(), args)
-    return run(SimNode, args, executor=opts.executor, cpus=parse_cpus(opts.cpus))
+    return run(SimNode, args, executor=opts.executor, cpus=parse_cpus(opts.cpus),
+               rt_priority=opts.rt_priority)
 
 
 if __name__ == '__main__':
