@@ -67,6 +67,7 @@ from predictive_ik.robot.kinematics import Kinematics
 from predictive_ik.robot.static_ik import static_ik
 from predictive_ik.ros.conversions import JointStateMapper
 from predictive_ik.ros.joint_state_cdr import JointStateCdr, JointStateReader
+from predictive_ik.ros.path_cdr import path_from_cdr, path_pose_count
 from predictive_ik.ros.path_input import (approach_trajectory, BadInput, check_reachable,
                                           first_far_joint, geometric_path, JointStateCheck,
                                           parse_path, remaining_trajectory)
@@ -345,7 +346,8 @@ class IKNode(Node):
         self._state_sub = self.create_subscription(JointState, JOINT_STATES, self._on_state,
                                                    qos_profile(STATE_DEPTH), raw=True)
         self._path_sub = self.create_subscription(
-            Path, PATH, self._on_path, qos_profile(PATH_DEPTH, transient_local=True))
+            Path, PATH, self._on_path, qos_profile(PATH_DEPTH, transient_local=True),
+            raw=True)
         self._stop_srv = self.create_service(Trigger, '~/stop', self._on_stop)
         self._cancel_srv = self.create_service(Trigger, '~/cancel', self._on_cancel)
         self.add_on_set_parameters_callback(self._on_set_parameters)
@@ -428,10 +430,15 @@ class IKNode(Node):
             self.ctl.reset(self.q_meas)
             self._event(f'first joint state: holding q = {np.round(self.q_meas, 4).tolist()}')
 
-    def _on_path(self, msg: Path) -> None:
+    def _on_path(self, msg) -> None:
+        """Queue a path: serialized bytes (the raw subscription) or a nav_msgs/Path.
+
+        The bytes are decoded in the worker (path_cdr, plain Python): rclpy's deserialisation
+        would hold the GIL for ~40 ms per 829 poses and stop the 1 ms loop meanwhile.
+        """
         self.paths_received += 1
-        n = len(msg.poses)
-        if n > self.params['max_path_points']:   # cheap early rejection of huge messages
+        n = path_pose_count(msg) if isinstance(msg, bytes) else len(msg.poses)
+        if n is not None and n > self.params['max_path_points']:   # cheap early rejection
             self._reject('len(Path.poses)', n,
                          f'more than max_path_points = {self.params["max_path_points"]}')
             return
@@ -459,6 +466,8 @@ class IKNode(Node):
             traj, sigma = payload
             rest = remaining_trajectory(traj, sigma, params['max_spline_knots'])
             return Prepared(seq, 'resume', rest, None, 0, time.perf_counter() - t0)
+        if isinstance(payload, bytes):      # raw subscription; rclpy only when not plain CDR
+            payload = path_from_cdr(payload) or deserialize_message(payload, Path)
         req = parse_path(payload, self.frame_id, params['max_path_points'])
         if req.key in snap['known']:
             return Prepared(seq, 'duplicate', None, req.key, len(req.points),
