@@ -71,7 +71,8 @@ def run_closed_loop(controller, trajectory, q0, t_max=None, qd0=None, settle=0.0
     ``extras`` maps names to callables whose
     (n,) value is logged every tick after the plant step (e.g. measured joint states); they are
     returned in ``RunLog.extras``. The garbage collector is off during the run, so that its
-    pauses stay off the 1 ms path.
+    pauses stay off the 1 ms path, and the controller is warmed up first (its kernels
+    compiled), so that the first tick's solve time is a tick's.
     """
     T = controller.T
     t_max = default_t_max(trajectory.duration) if t_max is None else t_max
@@ -84,6 +85,7 @@ def run_closed_loop(controller, trajectory, q0, t_max=None, qd0=None, settle=0.0
     tcp, tcp_des = np.zeros((k_max, 3)), np.zeros((k_max, 3))
     ok, braking = np.zeros(k_max, dtype=bool), np.zeros(k_max, dtype=bool)
     status = []
+    controller.warm_up(q0)            # compile / load the kernels before the timed ticks
     controller.start(trajectory, q0, qd0)
     xd_buf, sig_buf, meas, elbow = np.zeros((1, 3)), np.zeros(1), np.zeros(3), np.zeros(3)
     k_end, settle_ticks = k_max, int(round(settle / T))
