@@ -1,0 +1,119 @@
+"""runner: executor and scheduling options, and both executables under the events executor.
+
+The in-process tests of the other files keep the SingleThreadedExecutor; here sim_node and
+ik_node run as processes with ``--executor events`` (their default), as ``ros2 run`` would
+start them, and a probe in this process checks topics, the parameter service, the path worker
+thread, the ``~/stop`` service and a clean exit on SIGINT.
+"""
+import os
+
+from diagnostic_msgs.msg import DiagnosticArray
+from nav_msgs.msg import Path
+import pytest
+from rcl_interfaces.srv import SetParameters
+from rclpy.parameter import Parameter
+from std_srvs.srv import Trigger
+from trajectory_msgs.msg import JointTrajectoryPoint
+
+from predictive_ik.demo import (DEMO_DRIFT_TOLERANCE, DEMO_STATE_TIMEOUT, executable,
+                                NodeProcess, ros_environment)
+from predictive_ik.errors import InputError
+from predictive_ik.ros.runner import (EXECUTORS, make_executor, parse_cpus, qos_profile,
+                                      set_rt_priority)
+from predictive_ik.ros.send_path import path_message, resolve_path, sample_path
+from ros_harness import RosEnv
+
+#: Deadlines [s] (bounds on waiting, nothing is timed): discovery and start-up of two
+#: processes on two shared cores, a service answer, the exit after SIGINT.
+START_TIMEOUT = 60.0
+CALL_TIMEOUT = 20.0
+EXIT_TIMEOUT = 15.0
+#: Commands received before the checks start (0.2 s of the 1 kHz stream).
+MIN_COMMANDS = 200
+#: This test is about the executor, not real time: a loaded machine must not stop the motion
+#: on a late joint state or the drift it causes (the demo's settings).
+RELAXED = ['-p', f'state_timeout:={DEMO_STATE_TIMEOUT}',
+           '-p', f'drift_tolerance:={DEMO_DRIFT_TOLERANCE}']
+
+
+def test_parse_cpus():
+    allowed = sorted(os.sched_getaffinity(0))
+    assert parse_cpus('') == []
+    assert parse_cpus(str(allowed[0])) == [allowed[0]]
+    assert parse_cpus(f'{allowed[0]}-{allowed[-1]}') == allowed
+    assert parse_cpus(','.join(map(str, allowed))) == allowed
+    with pytest.raises(InputError, match='--cpus'):
+        parse_cpus('one')
+    with pytest.raises(InputError, match='not available'):
+        parse_cpus(str(max(allowed) + 1000))
+
+
+def test_bad_executor_and_priority():
+    assert EXECUTORS == ('events', 'single')
+    with pytest.raises(InputError, match='executor must be one of'):
+        make_executor('multi')
+    with pytest.raises(InputError, match='--rt-priority'):
+        set_rt_priority(100)
+    assert set_rt_priority(0) is False
+
+
+def _state(statuses):
+    if not statuses or not statuses[-1].status:
+        return None
+    return {kv.key: kv.value for kv in statuses[-1].status[0].values}.get('state')
+
+
+def _call(env, client, request):
+    assert client.wait_for_service(timeout_sec=CALL_TIMEOUT)
+    future = client.call_async(request)
+    assert env.spin_until(future.done, CALL_TIMEOUT)
+    return future.result()
+
+
+def test_nodes_under_the_events_executor(tmp_path):
+    with RosEnv() as env:
+        ns = env.namespace
+        penv = ros_environment(dict(os.environ, ROS_DOMAIN_ID=str(env.domain_id)),
+                               log_dir=tmp_path / 'ros_log')
+        remap = ['--ros-args', '-r', f'__ns:={ns}']
+        procs = [NodeProcess('sim_node', [executable('sim_node'), '--executor', 'events']
+                             + remap, penv, tmp_path),
+                 NodeProcess('ik_node', [executable('ik_node'), '--executor', 'events']
+                             + remap + RELAXED, penv, tmp_path)]
+        codes = None
+        try:
+            probe = env.probe()
+            cmds = probe.listen('predictive_ik/joint_command', JointTrajectoryPoint)
+            statuses = probe.listen('predictive_ik/status', DiagnosticArray)
+            assert env.spin_until(lambda: len(cmds) >= MIN_COMMANDS and _state(statuses)
+                                  == 'idle', START_TIMEOUT), (procs[1].text(), len(cmds))
+            assert len(cmds[-1].positions) == 9
+
+            client = env.node('client')
+            params = client.create_client(SetParameters, f'{ns}/predictive_ik/set_parameters')
+            result = _call(env, params, SetParameters.Request(parameters=[
+                Parameter('approach_speed', value=0.05).to_parameter_msg(),
+                Parameter('max_start_distance', value=1.0).to_parameter_msg()]))
+            assert [r.successful for r in result.results] == [True, True]
+            refused = _call(env, params, SetParameters.Request(parameters=[
+                Parameter('approach_speed', value=50.0).to_parameter_msg()]))
+            assert not refused.results[0].successful
+
+            geometric, t_tot = resolve_path('X1', None, 2.0)
+            path_pub = client.create_publisher(Path, 'predictive_ik/path',
+                                               qos_profile(1, transient_local=True))
+            path_pub.publish(path_message(sample_path(geometric, t_tot), stamp_ns=0))
+            assert env.spin_until(lambda: _state(statuses) in ('approach', 'tracking'),
+                                  START_TIMEOUT), procs[1].text()
+
+            stop = client.create_client(Trigger, f'{ns}/predictive_ik/stop')
+            answer = _call(env, stop, Trigger.Request())
+            assert answer.success, answer.message
+            assert env.spin_until(lambda: _state(statuses) in ('stopping', 'idle'),
+                                  CALL_TIMEOUT)
+        finally:
+            codes = [proc.stop(EXIT_TIMEOUT) for proc in reversed(procs)]
+        assert codes == [0, 0], [proc.text() for proc in procs]
+        for proc in procs:
+            text = proc.text()
+            assert 'Traceback' not in text and 'FATAL' not in text, text
