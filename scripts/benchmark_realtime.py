@@ -10,6 +10,13 @@ Usage (from the repository root)::
 
 Run it under ``flock /tmp/bench.lock`` on a shared machine so that benchmarks never overlap.
 
+Default scheduling (the best measured): both nodes under SCHED_FIFO priority 20 (refused
+without CAP_SYS_NICE: normal scheduling, a warning), ik_node pinned alone to the last CPU,
+sim_node and the probe to the first. The nodes' own defaults are normal scheduling without
+pinning; ``--rt-priority 0 --cpus-sim '' --cpus-ik '' --cpus-probe ''`` measures those. Under
+FIFO the probe (normal priority) is served last, so its arrival figures include its own
+queueing; the IK tick stamps are the node's own timing.
+
 ``sim_node`` (real-time paced) and ``ik_node`` run as child processes; this process is the
 probe (a third process). It sends X1 (``send_path``'s sampling, TRANSIENT_LOCAL) and sends it
 again, with fresh stamps, whenever the IK node's status says ``done`` or ``idle``, so that the
@@ -65,6 +72,10 @@ RESEND_MIN_INTERVAL = 1.0
 #: ik_node max_start_distance in the benchmark [m]: the workspace is ~2 m across (its range
 #: maximum), so that a stopped robot is always brought back by an approach.
 MAX_START_DISTANCE = 2.0
+#: Default scheduling, the best measured here (30 s runs, IK ticks on time by their stamps:
+#: no pinning, normal priority 90.7-97.7 %; FIFO 20 98.3 %; FIFO 20 and this layout 99.0-99.3 %).
+RT_PRIORITY = 20
+AUTO = 'auto'
 #: States of the IK node in which a new path is sent.
 RESEND_STATES = ('done', 'idle')
 #: Offset of the header stamp in a CDR message with a Header first: 4-byte encapsulation.
@@ -182,13 +193,22 @@ def main(argv=None) -> int:
                    help='executor of the probe (default: --executor)')
     p.add_argument('--probe-nice', type=int, default=0,
                    help='extra niceness increment of the probe only')
-    p.add_argument('--rt-priority', type=int, default=0, metavar='N',
+    p.add_argument('--rt-priority', type=int, default=RT_PRIORITY, metavar='N',
                    help='SCHED_FIFO priority of sim_node and ik_node (their --rt-priority; '
-                        'the probe stays at normal priority)')
+                        'the probe stays at normal priority; 0 = normal scheduling; default '
+                        '%(default)s)')
     for name in ('sim', 'ik', 'probe'):
-        p.add_argument(f'--cpus-{name}', default='', metavar='LIST',
-                       help=f'pin the {name} process to these CPUs (e.g. 1; default none)')
+        p.add_argument(f'--cpus-{name}', default=AUTO, metavar='LIST',
+                       help=f'pin the {name} process to these CPUs (e.g. 1), "" = no pinning; '
+                            f'default {AUTO}: ik_node alone on the last CPU, sim_node and the '
+                            'probe on the first (no pinning on one CPU)')
     args = p.parse_args(argv)
+    allowed = sorted(os.sched_getaffinity(0))
+    layout = {'ik': str(allowed[-1]), 'sim': str(allowed[0]), 'probe': str(allowed[0])} \
+        if len(allowed) > 1 else {}
+    for name in ('sim', 'ik', 'probe'):
+        if getattr(args, f'cpus_{name}') == AUTO:
+            setattr(args, f'cpus_{name}', layout.get(name, ''))
 
     from predictive_ik.demo import (DEMO_DRIFT_TOLERANCE, DEMO_STATE_TIMEOUT, executable,
                                     NodeProcess, ros_environment)
