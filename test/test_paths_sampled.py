@@ -59,3 +59,12 @@ def test_table_keeps_the_exact_trajectory_and_rejects_bad_steps():
         SampledTrajectory(traj, step=0.0)
     with pytest.raises(InputError, match='table intervals'):
         SampledTrajectory(Trajectory(path_x1(), MAX_INTERVALS * 2e-3), step=1e-3)
+
+
+def test_a_line_needs_few_knots():
+    """A segment under the quintic law (27) is a quintic in sigma: 8 intervals are exact."""
+    line = SplinePath(np.array([[0.4, 0.0, 1.4], [0.41, -0.02, 1.39]]))
+    traj = Trajectory(line, 0.3)
+    ex, exd, exdd = _errors(traj, SampledTrajectory(traj, step=0.3 / 8),
+                            np.random.default_rng(3).uniform(-0.1, 0.4, 400))
+    assert ex < 1e-12 and exd < 1e-10 and exdd < 1e-8

@@ -10,6 +10,7 @@ from predictive_ik.paths.paper import (paper_path, paper_paths_file, PAPER_PERTU
                                        PAPER_T_TOT, path_x1, path_x2)
 from predictive_ik.paths.path_file import (load_path_file, parse_path_entry, parse_path_file,
                                            PathSpec)
+from predictive_ik.paths.sampled import SampledTrajectory
 from predictive_ik.paths.sine import SinePath
 from predictive_ik.paths.spline import SplinePath
 from predictive_ik.paths.timing import TimingLaw
@@ -17,7 +18,8 @@ from predictive_ik.paths.trajectory import Trajectory
 
 __all__ = [
     'ArcLengthPath', 'CirclePath', 'ClosestPoints', 'GeometricPath', 'PAPER_PERTURBATIONS',
-    'PAPER_T_TOT', 'PERTURBATION_AMPLITUDE', 'PathSpec', 'SinePath', 'SplinePath', 'TimingLaw',
-    'Trajectory', 'closest_points', 'distance_to_path', 'load_path_file', 'paper_path',
-    'paper_paths_file', 'parse_path_entry', 'parse_path_file', 'path_x1', 'path_x2',
+    'PAPER_T_TOT', 'PERTURBATION_AMPLITUDE', 'PathSpec', 'SampledTrajectory', 'SinePath',
+    'SplinePath', 'TimingLaw', 'Trajectory', 'closest_points', 'distance_to_path',
+    'load_path_file', 'paper_path', 'paper_paths_file', 'parse_path_entry', 'parse_path_file',
+    'path_x1', 'path_x2',
 ]

@@ -62,7 +62,7 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 from predictive_ik.config import IKConfig, load_config, SolverConfig
 from predictive_ik.core import make_controller
 from predictive_ik.errors import ConfigError, InputError
-from predictive_ik.paths import Trajectory
+from predictive_ik.paths import SampledTrajectory, Trajectory
 from predictive_ik.robot.kinematics import Kinematics
 from predictive_ik.robot.static_ik import static_ik
 from predictive_ik.ros.conversions import JointStateMapper
@@ -86,6 +86,8 @@ APPROACH_SPEED = 0.1
 MAX_START_DISTANCE = 0.3
 #: Start offsets below this get no approach: the CLIK term (19) removes them [m].
 APPROACH_THRESHOLD = 1e-3
+#: Knot intervals of an approach's table (exact for a line under the quintic law (27)).
+APPROACH_TABLE_INTERVALS = 8
 #: Largest number of poses of a Path [-].
 MAX_PATH_POINTS = 10000
 #: Knots of the spline built from a Path (arc-length table cost, see path_input.py) [-].
@@ -263,6 +265,7 @@ class IKNode(Node):
         self.kin = self._kinematics()
         self._worker_kin = self._kinematics()
         self.ctl = make_controller(self.kin, robot, self.config.ik, self.config.solver)
+        self.ctl.warm_up(robot.q_home)        # compile the kernels before the first tick
         self._check = JointStateCheck(JointStateMapper(self.joint_names), robot.q_min,
                                       robot.q_max, robot.qd_max, POSITION_SLACK, VELOCITY_SLACK)
         self._state_reader = JointStateReader(
@@ -465,6 +468,8 @@ class IKNode(Node):
         if kind == 'resume':
             traj, sigma = payload
             rest = remaining_trajectory(traj, sigma, params['max_spline_knots'])
+            if rest is not None:
+                rest = SampledTrajectory(rest)    # the 1 ms path's table, built here
             return Prepared(seq, 'resume', rest, None, 0, time.perf_counter() - t0)
         if isinstance(payload, bytes):      # raw subscription; rclpy only when not plain CDR
             payload = path_from_cdr(payload) or deserialize_message(payload, Path)
@@ -480,7 +485,7 @@ class IKNode(Node):
                                f'{params["max_start_distance"]} m')
         try:
             geometric = geometric_path(req.points, params['max_spline_knots'])
-            traj = Trajectory(geometric, req.t_tot)
+            traj = SampledTrajectory(Trajectory(geometric, req.t_tot))
         except InputError as exc:
             raise BadInput('Path.poses', len(req.points), str(exc)) from exc
         check_reachable(self._worker_kin, self.robot, req.points,
@@ -528,7 +533,9 @@ class IKNode(Node):
             return
         approach = None
         if d > self.params['approach_threshold']:
+            # a line under the quintic law (27) is a quintic in sigma: few knots are exact
             approach = approach_trajectory(tcp, first, self.params['approach_speed'])
+            approach = SampledTrajectory(approach, approach.duration / APPROACH_TABLE_INTERVALS)
         first_traj = approach if approach is not None else main
         if moving:
             self.ctl.follow(first_traj)
@@ -632,6 +639,7 @@ class IKNode(Node):
         config, self._pending_config = self._pending_config, None
         q = self.ctl.z[:, 0].copy()
         self.ctl = make_controller(self.kin, config.robot, config.ik, config.solver)
+        self.ctl.warm_up(q)                   # a few ticks' work, at rest
         self.ctl.reset(q)
         self.config = config
         self._event(f'IK reconfigured: {config.ik}')
