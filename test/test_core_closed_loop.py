@@ -68,8 +68,11 @@ def x1_2s(kin, q_x1):
 
 @pytest.fixture(scope='module')
 def x1_2s_default(kin, q_x1):
-    """X1, T_tot = 2 s with the shipped configuration (weighted (21), p = 3, DAQP)."""
-    return checked_run(kin, q_x1, CFG, 2.0, 6.0)
+    """X1, T_tot = 2 s with the shipped configuration (weighted (21), p = 3, DAQP).
+
+    Every tick is checked against a direct KKT solve (0.5 ms each).
+    """
+    return checked_run(kin, q_x1, CFG, 2.0, 6.0, every=1)
 
 
 def test_x1_2s_limits_error_and_scaling(x1_2s):
@@ -88,9 +91,9 @@ def test_x1_2s_limits_error_and_scaling(x1_2s):
 
 
 def test_x1_applied_move_matches_exact_solve(x1_2s_default):
-    """The first move of the configured solver equals a direct KKT solve to 1e-3 rad/s^2."""
-    _, _, moves = x1_2s_default
-    assert len(moves) > 100
+    """On every tick the configured solver's first move equals a direct KKT solve to 1e-3."""
+    ctl, _, moves = x1_2s_default
+    assert len(moves) == ctl.stats.ticks > 2000
     assert all(ok for ok, _ in moves)
     worst = max(step for _, step in moves)
     assert worst <= 1e-3, worst
