@@ -147,6 +147,72 @@ def latency_stamped(js_stamp: np.ndarray, js_arr: np.ndarray, tick_stamp: np.nda
     return (ta[k[ok]] - js_stamp[ok]) / NS_PER_S
 
 
+#: Rows of ik_node's tick trace with --trace (two minutes of ticks and callbacks).
+TRACE_SIZE = 400_000
+#: A callback in the gap before a late tick counts as its cause above this duration [s].
+CAUSE_MIN = 0.3e-3
+
+
+def print_trace_report(path, t0_ns: int, t1_ns: int) -> None:
+    """Classify the late ticks of ik_node's trace within [t0_ns, t1_ns] (monotonic).
+
+    A late tick (period > LATE_FACTOR T) is charged to, in this order: the previous tick when
+    its own step exceeded T (with its flags: adopt, poll, event, config), a callback that ran in
+    the gap since the previous tick and lasted more than CAUSE_MIN (status, gc, path, state,
+    service, parameters), the path worker's job when it overlapped the gap (the GIL), else
+    'idle gap' (the loop's thread neither ran a callback nor was handed the timer: preemption
+    or the executor).
+    """
+    from predictive_ik.ros import tick_trace as tt
+    rows = tt.load_trace(str(path))
+    rows = rows[(rows[:, 1] >= t0_ns) & (rows[:, 1] <= t1_ns)]
+    ticks = rows[rows[:, 0] == tt.TICK]
+    others = rows[rows[:, 0] != tt.TICK]
+    worker = others[others[:, 0] == tt.WORKER]
+    limit = LATE_FACTOR * PERIOD * NS_PER_S
+    causes = {}
+    gaps = {}
+    for i in np.nonzero(ticks[:, 4] > limit)[0]:
+        if i == 0:
+            continue
+        prev, cur = ticks[i - 1], ticks[i]
+        g0, g1 = prev[1], cur[1]
+        if prev[2] > PERIOD * NS_PER_S:
+            names = [n for b, n in enumerate(tt.FLAG_NAMES) if prev[3] >> b & 1
+                     and n != 'worker_busy']
+            cause = 'slow previous tick (' + (','.join(names) or 'step') + ')'
+        else:
+            inside = others[(others[:, 1] >= g0) & (others[:, 1] < g1)
+                            & (others[:, 0] != tt.WORKER)]
+            big = inside[inside[:, 2] > CAUSE_MIN * NS_PER_S]
+            busy_worker = ((worker[:, 1] < g1) & (worker[:, 1] + worker[:, 2] > g0)).any() \
+                or prev[3] & tt.F_WORKER_BUSY
+            if big.size:
+                cause = tt.KINDS[int(big[np.argmax(big[:, 2]), 0])] + ' callback'
+            elif busy_worker:
+                cause = 'path worker running (GIL)'
+            else:
+                cause = 'idle gap'
+        causes[cause] = causes.get(cause, 0) + 1
+        gaps.setdefault(cause, []).append(cur[4] / 1e6)
+    print(f'tick trace: {len(ticks)} ticks in the window, {sum(causes.values())} late; by cause:')
+    for cause, n in sorted(causes.items(), key=lambda kv: -kv[1]):
+        g = np.array(gaps[cause])
+        print(f'  {cause:<44} {n:5d}  period mean {g.mean():6.2f}  max {g.max():6.2f} ms')
+    for kind in range(1, len(tt.KINDS)):
+        d = others[others[:, 0] == kind, 2] / 1e6
+        if d.size:
+            print(f'  callbacks {tt.KINDS[kind]:<10} n {d.size:6d}  mean {d.mean():7.3f}  p99 '
+                  f'{np.percentile(d, 99):7.3f}  max {d.max():7.3f} ms')
+    steps = ticks[:, 2] / 1e6
+    if steps.size:
+        slow = ticks[ticks[:, 2] > PERIOD * NS_PER_S]
+        print(f'  tick steps n {steps.size}  mean {steps.mean():.3f}  p99 '
+              f'{np.percentile(steps, 99):.3f}  max {steps.max():.3f} ms; {len(slow)} slow, '
+              'with flag: ' + ', '.join(f'{n} {int((slow[:, 3] >> b & 1).sum())}'
+                                        for b, n in enumerate(tt.FLAG_NAMES)))
+
+
 def _ms(x) -> str:
     return f'{x * 1e3:7.3f}'
 
@@ -186,6 +252,9 @@ def main(argv=None) -> int:
                         'after a stop is approached, not rejected)')
     p.add_argument('--nice', type=int, default=0,
                    help='niceness increment of sim_node, ik_node and the probe (< 0: root)')
+    p.add_argument('--trace', action='store_true',
+                   help='ik_node keeps a tick trace (parameters trace_size, trace_file); the '
+                        'late ticks of the window are classified by what ran before them')
     p.add_argument('--log-dir', default=None, help='node logs (default: a temporary folder)')
     p.add_argument('--executor', choices=('events', 'single'), default='events',
                    help='executor of sim_node and ik_node (their --executor)')
@@ -244,6 +313,9 @@ def main(argv=None) -> int:
     if args.relaxed:
         ik_args += ['-p', f'state_timeout:={DEMO_STATE_TIMEOUT}',
                     '-p', f'drift_tolerance:={DEMO_DRIFT_TOLERANCE}']
+    trace_file = log_dir / 'ik_trace.npz'
+    if args.trace:
+        ik_args += ['-p', f'trace_size:={TRACE_SIZE}', '-p', f'trace_file:={trace_file}']
     sim_args = node_argv('sim_node', args.cpus_sim)
     probe_executor = args.probe_executor or args.executor
     print(f'benchmark: sim_node ({" ".join(sim_args[1:])}) + ik_node ({" ".join(ik_args[1:])}), '
@@ -346,6 +418,7 @@ def main(argv=None) -> int:
         all0 = all_cpu_seconds()
         recording[0] = True
         t_start = time.monotonic()
+        t_mono0 = time.monotonic_ns()
         t_wall0 = time.time_ns()
         while time.monotonic() - t_start < args.duration:
             executor.spin_once(timeout_sec=0.01)
@@ -354,6 +427,7 @@ def main(argv=None) -> int:
                 send()
         recording[0] = False
         t_wall1 = time.time_ns()
+        t_mono1 = time.monotonic_ns()
         cpu1 = {k: cpu_seconds(pid) for k, pid in pids.items()}
         all1 = all_cpu_seconds()
         spin_until(lambda: False, 0.2)      # one more status
@@ -420,6 +494,11 @@ def main(argv=None) -> int:
                                                             'drifted'),
               log.count('started a path') + log.count('preempted by a path'),
               log.count('rejected ')))
+    if args.trace:
+        if trace_file.exists():
+            print_trace_report(trace_file, t_mono0, t_mono1)
+        else:
+            print(f'no tick trace in {trace_file}')
     verdict = cmd_st.get('on_time', 0.0) >= ON_TIME_GOAL
     print(f'goal on time >= {ON_TIME_GOAL} % (commands at the probe): '
           f'{"met" if verdict else "NOT met"}')

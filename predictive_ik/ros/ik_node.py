@@ -31,21 +31,22 @@ Safety: a joint state that is malformed, non-finite or out of limits is rejected
 with no valid state for ``state_timeout`` the reference brakes at the acceleration limit
 (``ctl.hold``) and the interrupted path resumes, from where it stopped, when the state returns;
 a measured/reference gap above ``drift_tolerance`` brakes and drops the path. Bad paths are
-rejected with the field and the value; the robot keeps its motion. Path validation, spline
-building and the static-IK reachability check run in a worker thread, so the 1 ms loop goes
-on meanwhile. The garbage collector is kept off the 1 ms path (frozen + disabled, collected in
-the 10 Hz status timer). Every published command is checked finite and within the limits.
+rejected with the field and the value; the robot keeps its motion. Path decoding, validation,
+spline and table building and the static-IK reachability check run in a worker
+(``path_worker``: a child process by default, so that this work never holds the GIL the 1 ms
+loop needs; or a thread), so the 1 ms loop goes on meanwhile. The garbage collector is kept
+off the 1 ms path (frozen + disabled, collected in the 10 Hz status timer). Every published
+command is checked finite and within the limits.
 """
 import argparse
 import array
 from collections import deque
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import fields, replace
 import gc
 import math
 import sys
 import time
-from typing import NamedTuple, Optional, Sequence
+from typing import Optional, Sequence
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from nav_msgs.msg import Path
@@ -61,18 +62,17 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from predictive_ik.config import IKConfig, load_config, SolverConfig
 from predictive_ik.core import make_controller
-from predictive_ik.errors import ConfigError, InputError
-from predictive_ik.paths import SampledTrajectory, Trajectory
+from predictive_ik.errors import ConfigError
+from predictive_ik.paths import Trajectory
 from predictive_ik.robot.kinematics import Kinematics
-from predictive_ik.robot.static_ik import static_ik
+from predictive_ik.ros import tick_trace as tt
 from predictive_ik.ros.conversions import JointStateMapper
 from predictive_ik.ros.joint_state_cdr import JointStateCdr, JointStateReader
-from predictive_ik.ros.path_cdr import path_from_cdr, path_pose_count
-from predictive_ik.ros.path_input import (approach_trajectory, BadInput, check_reachable,
-                                          first_far_joint, geometric_path, JointStateCheck,
-                                          parse_path, remaining_trajectory)
-from predictive_ik.ros.runner import (add_runtime_arguments, normal_priority, parse_cli,
-                                      parse_cpus, qos_profile, run)
+from predictive_ik.ros.path_cdr import path_pose_count
+from predictive_ik.ros.path_input import BadInput, first_far_joint, JointStateCheck
+from predictive_ik.ros.path_worker import build_approach, PathWorker, Prepared, PROCESS
+from predictive_ik.ros.runner import (add_runtime_arguments, parse_cli, parse_cpus,
+                                      qos_profile, run)
 from predictive_ik.ros.topics import JOINT_COMMAND, JOINT_STATES, PATH, SCALING, STATUS
 
 NODE_NAME = 'predictive_ik'
@@ -86,8 +86,6 @@ APPROACH_SPEED = 0.1
 MAX_START_DISTANCE = 0.3
 #: Start offsets below this get no approach: the CLIK term (19) removes them [m].
 APPROACH_THRESHOLD = 1e-3
-#: Knot intervals of an approach's table (exact for a line under the quintic law (27)).
-APPROACH_TABLE_INTERVALS = 8
 #: Largest number of poses of a Path [-].
 MAX_PATH_POINTS = 10000
 #: Knots of the spline built from a Path (arc-length table cost, see path_input.py) [-].
@@ -122,6 +120,13 @@ GC_FULL_EVERY = 100
 #: Python thread switch interval while the node runs [s]: the worker thread (path
 #: preparation) gives the GIL back to the 1 ms loop within this time (default 5 ms).
 SWITCH_INTERVAL = 2e-4
+#: Stages of a status message, one per tick (see IKNode._status_work) [-].
+STATUS_STAGES = 4
+#: A tick runs a status stage only when it has used less than this share of T [-]: a stage
+#: costs ~0.1-0.2 ms (measured), a tick ~0.45 ms.
+STATUS_BUDGET = 0.6
+#: A status stage waits at most this many ticks for a tick with time to spare [-].
+STATUS_MAX_WAIT = 10
 #: Rejected inputs kept in ``rejections`` [-].
 REJECTION_HISTORY = 100
 #: Largest number of prediction instants p (kinematics batch p + 1) [-].
@@ -206,17 +211,6 @@ def _param_type(value) -> int:
     return _S
 
 
-class Prepared(NamedTuple):
-    """What the worker thread returns for a path (or a resume) job."""
-
-    seq: int
-    kind: str                    #: 'path', 'resume' or 'duplicate'
-    trajectory: Optional[Trajectory]
-    key: Optional[tuple]
-    n_points: int
-    check_time: float            #: wall time of the preparation [s]
-
-
 class IKNode(Node):
     """The IK node (see the module docstring for topics, services, states and safety)."""
 
@@ -252,6 +246,14 @@ class IKNode(Node):
             'frame of the paths', _S, read_only=True)).value
         self.disable_gc = self.declare_parameter('disable_gc', True, _descriptor(
             'keep the garbage collector off the 1 ms path', _B, read_only=True)).value
+        self.trace = tt.TickTrace(self.declare_parameter('trace_size', 0, _descriptor(
+            'rows of the debug tick trace (0 = off)', _I, 0, 10_000_000, read_only=True)).value)
+        self.trace_file = self.declare_parameter('trace_file', '', _descriptor(
+            'the tick trace is written here (.npz) when the node ends', _S,
+            read_only=True)).value
+        self.path_worker = self.declare_parameter('path_worker', PROCESS, _descriptor(
+            'where paths are prepared: process (no GIL shared with the 1 ms loop) or thread',
+            _S, read_only=True)).value
         self.params = {}
         for name, (ptype, default, lo, hi, desc) in NODE_PARAMETERS.items():
             self.params[name] = self.declare_parameter(name, default,
@@ -263,7 +265,6 @@ class IKNode(Node):
         self.n = robot.n
         self.T = self.config.ik.period
         self.kin = self._kinematics()
-        self._worker_kin = self._kinematics()
         self.ctl = make_controller(self.kin, robot, self.config.ik, self.config.solver)
         self.ctl.warm_up(robot.q_home)        # compile the kernels before the first tick
         self._check = JointStateCheck(JointStateMapper(self.joint_names), robot.q_min,
@@ -299,6 +300,7 @@ class IKNode(Node):
         self.rejections = deque(maxlen=REJECTION_HISTORY)
         self.last_rejected = None
         self.events = deque(maxlen=REJECTION_HISTORY)  # (state changes, stops) for tests/tools
+        self.event_count = 0
         #: reference state when a stop began: dict(reason, ticks, q, qd, sigma, s)
         self.stop_records = deque(maxlen=REJECTION_HISTORY)
         self.duplicates = 0
@@ -313,6 +315,7 @@ class IKNode(Node):
         self.guard_trips = 0
         self.states_rejected = 0
         self.paths_received = 0
+        self.paths_adopted = 0
         self._last_tick_ns = None
         self._win = [0, 0.0, 0.0, 0.0, 0.0]   # ticks, step sum, step max, period sum, period max
         self.step_time_max = 0.0
@@ -321,6 +324,12 @@ class IKNode(Node):
         self._period_sum = 0.0
         self._periods = 0
         self._status_count = 0
+        self._status_stage = 0                 # next piece of the pending status (0: none)
+        self._status_wait = 0                  # ticks the pending stage has waited
+        self._status_errors = (math.nan, math.nan)
+        self._status_values = []               # KeyValues of the status message, built once
+        self._status_msg = DiagnosticArray(status=[DiagnosticStatus(
+            name=NODE_NAME, hardware_id=self.get_fully_qualified_name())])
 
         # messages, built once; numpy views write the command's array('d') fields in place
         self._point = JointTrajectoryPoint()
@@ -346,19 +355,24 @@ class IKNode(Node):
                                                  qos_profile(STATUS_DEPTH))
         # raw: the CDR bytes are read in place (joint_state_cdr), no message is built
         self._state_cdr = JointStateCdr()
-        self._state_sub = self.create_subscription(JointState, JOINT_STATES, self._on_state,
+        self._state_sub = self.create_subscription(JointState, JOINT_STATES,
+                                                   self._traced(tt.STATE, self._on_state),
                                                    qos_profile(STATE_DEPTH), raw=True)
         self._path_sub = self.create_subscription(
-            Path, PATH, self._on_path, qos_profile(PATH_DEPTH, transient_local=True),
+            Path, PATH, self._traced(tt.PATH, self._on_path),
+            qos_profile(PATH_DEPTH, transient_local=True),
             raw=True)
-        self._stop_srv = self.create_service(Trigger, '~/stop', self._on_stop)
-        self._cancel_srv = self.create_service(Trigger, '~/cancel', self._on_cancel)
-        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self._stop_srv = self.create_service(Trigger, '~/stop',
+                                             self._traced(tt.SERVICE, self._on_stop))
+        self._cancel_srv = self.create_service(Trigger, '~/cancel',
+                                               self._traced(tt.SERVICE, self._on_cancel))
+        self.add_on_set_parameters_callback(self._traced(tt.PARAMETERS,
+                                                         self._on_set_parameters))
         # the worker runs at normal priority even when the node runs under SCHED_FIFO
-        self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix='ik_path',
-                                        initializer=normal_priority)
+        self._pool = PathWorker(robot, self.path_worker)
         self._tick_timer = self.create_timer(self.T, self._on_tick)
-        self._status_timer = self.create_timer(STATUS_PERIOD, self._on_status)
+        self._status_timer = self.create_timer(STATUS_PERIOD,
+                                               self._traced(tt.STATUS, self._on_status))
 
         self._switch_interval = sys.getswitchinterval()
         sys.setswitchinterval(SWITCH_INTERVAL)
@@ -373,6 +387,20 @@ class IKNode(Node):
             f'predictive IK: {self.n} joints, T = {self.T} s, method {ik.method}, r = '
             f'{ik.order}, p = {ik.instants}, {ik.formulation}, '
             f'solver {self.config.solver.backend}')
+
+    def _traced(self, kind: int, callback):
+        """Return ``callback``, timed into the tick trace when it is enabled."""
+        if not self.trace.size:
+            return callback
+        trace = self.trace
+
+        def timed(*args):
+            t0 = time.perf_counter_ns()
+            try:
+                return callback(*args)
+            finally:
+                trace.span(kind, t0)
+        return timed
 
     def _kinematics(self) -> Kinematics:
         r = self.robot
@@ -392,6 +420,7 @@ class IKNode(Node):
 
     def _event(self, text: str, level: str = 'info') -> None:
         self.events.append(text)
+        self.event_count += 1
         logger = self.get_logger()
         if level == 'error':    # one call site per severity (rclpy requires it)
             logger.error(text)
@@ -456,41 +485,12 @@ class IKNode(Node):
         kind, seq, payload = self._next_job
         self._next_job = None
         known = tuple(k for k in (self._active_key, *self._done_keys) if k is not None)
-        tcp = self.kin.tcp(self.ctl.z[:, 0]) if self.have_state else None
+        # the TCP _adopt would start from now (the worker builds the approach from it)
+        q_from = self.ctl.z[:, 0] if self.state in _MOVING else self.q_meas
+        tcp = self.kin.tcp(q_from) if self.have_state else None
         snapshot = dict(params=dict(self.params), known=known, tcp=tcp,
                         q_seed=self.ctl.z[:, 0].copy())
-        self._future = self._pool.submit(self._prepare, kind, seq, payload, snapshot)
-
-    def _prepare(self, kind: str, seq: int, payload, snap) -> Prepared:
-        """Worker thread: validate and build a path (or the rest of an interrupted one)."""
-        t0 = time.perf_counter()
-        params = snap['params']
-        if kind == 'resume':
-            traj, sigma = payload
-            rest = remaining_trajectory(traj, sigma, params['max_spline_knots'])
-            if rest is not None:
-                rest = SampledTrajectory(rest)    # the 1 ms path's table, built here
-            return Prepared(seq, 'resume', rest, None, 0, time.perf_counter() - t0)
-        if isinstance(payload, bytes):      # raw subscription; rclpy only when not plain CDR
-            payload = path_from_cdr(payload) or deserialize_message(payload, Path)
-        req = parse_path(payload, self.frame_id, params['max_path_points'])
-        if req.key in snap['known']:
-            return Prepared(seq, 'duplicate', None, req.key, len(req.points),
-                            time.perf_counter() - t0)
-        if snap['tcp'] is not None:
-            d = float(np.linalg.norm(req.points[0] - snap['tcp']))
-            if d > params['max_start_distance']:
-                raise BadInput('Path.poses[0].pose.position', req.points[0].tolist(),
-                               f'{d:.4g} m from the TCP > max_start_distance = '
-                               f'{params["max_start_distance"]} m')
-        try:
-            geometric = geometric_path(req.points, params['max_spline_knots'])
-            traj = SampledTrajectory(Trajectory(geometric, req.t_tot))
-        except InputError as exc:
-            raise BadInput('Path.poses', len(req.points), str(exc)) from exc
-        check_reachable(self._worker_kin, self.robot, req.points,
-                        params['reachability_samples'], snap['q_seed'], static_ik)
-        return Prepared(seq, 'path', traj, req.key, len(req.points), time.perf_counter() - t0)
+        self._future = self._pool.submit(kind, seq, payload, snapshot, self.frame_id)
 
     def _poll_worker(self) -> None:
         fut = self._future
@@ -503,6 +503,11 @@ class IKNode(Node):
                 result = None
             except Exception as exc:  # noqa: BLE001 - any failure rejects the path only
                 self._reject('Path', type(exc).__name__, str(exc))
+                result = None
+            if result is not None:
+                self.trace.add(tt.WORKER, result.started_ns, int(result.check_time * NS_PER_S))
+            if result is not None and result.error is not None:
+                self._reject(*result.error)
                 result = None
             if result is not None and result.seq == self._seq:
                 if result.kind == 'duplicate':
@@ -532,10 +537,13 @@ class IKNode(Node):
                          f'{self.params["max_start_distance"]} m')
             return
         approach = None
-        if d > self.params['approach_threshold']:
-            # a line under the quintic law (27) is a quintic in sigma: few knots are exact
-            approach = approach_trajectory(tcp, first, self.params['approach_speed'])
-            approach = SampledTrajectory(approach, approach.duration / APPROACH_TABLE_INTERVALS)
+        threshold = self.params['approach_threshold']
+        if d > threshold:
+            # the worker's approach, when it starts within approach_threshold of the TCP (the
+            # CLIK term (19) removes such offsets); else built here (~0.7 ms)
+            approach = prep.approach
+            if approach is None or float(np.linalg.norm(approach.path.start - tcp)) > threshold:
+                approach = build_approach(tcp, first, self.params)
         first_traj = approach if approach is not None else main
         if moving:
             self.ctl.follow(first_traj)
@@ -550,6 +558,7 @@ class IKNode(Node):
         self._main = main
         self._resume = None
         self._settle_ticks = 0
+        self.paths_adopted += 1
         what = 'resumed the interrupted path' if prep.kind == 'resume' else (
             f'{"preempted by" if moving else "started"} a path of {prep.n_points} poses')
         approach_text = (f', approach {d:.3g} m in {approach.duration:.3g} s'
@@ -657,7 +666,7 @@ class IKNode(Node):
                              f'{self.params["state_timeout"]} s: braking')
                 if self.state in (APPROACH, TRACKING) and self._main is not None:
                     sigma = ctl.cmd.sigma if self.state == TRACKING else 0.0
-                    self._resume = (self._main, sigma)
+                    self._resume = (getattr(self._main, 'exact', self._main), sigma)
                 if self.state in _MOVING:
                     self._record_stop('stale joint_states')
                     ctl.hold()
@@ -728,9 +737,12 @@ class IKNode(Node):
 
     def _on_tick(self) -> None:
         t_start = time.perf_counter()
+        t_ns = int(t_start * NS_PER_S)
         now_ns = self._clock_handle.get_now().nanoseconds
+        flags = 0
         if self._last_tick_ns is not None:
-            period = (now_ns - self._last_tick_ns) / NS_PER_S
+            period_ns = now_ns - self._last_tick_ns
+            period = period_ns / NS_PER_S
             self._periods += 1
             self._period_sum += period
             self._win[3] += period
@@ -740,11 +752,21 @@ class IKNode(Node):
             self.late_periods += late
         else:
             late = False
+            period_ns = 0
         self._last_tick_ns = now_ns
         if self._pending_config is not None and self.state not in _MOVING:
             self._apply_config()
+            flags |= tt.F_CONFIG
+        if self._future is not None:
+            flags |= tt.F_WORKER_BUSY if not self._future.done() else tt.F_POLL
+        n_events, n_adopted = self.event_count, self.paths_adopted
         self._poll_worker()
+        if self.paths_adopted != n_adopted:
+            flags |= tt.F_ADOPT
         if not self.have_state:
+            self._status_work(math.inf)
+            self.trace.add(tt.TICK, t_ns, time.perf_counter_ns() - t_ns, flags | tt.F_NO_STATE,
+                           period_ns)
             return
         self._supervise(now_ns)
         try:
@@ -767,6 +789,17 @@ class IKNode(Node):
         w[0] += 1
         w[1] += step
         w[2] = max(w[2], step)
+        if self.event_count != n_events:
+            flags |= tt.F_EVENT
+        self.trace.add(tt.TICK, t_ns, int(step * NS_PER_S), flags, period_ns)
+        if self._status_stage:
+            t0 = time.perf_counter_ns()
+            stage = self._status_stage
+            # a stage deferred for STATUS_MAX_WAIT ticks runs anyway (slow ticks all along)
+            self._status_work(t_start + STATUS_BUDGET * self.T
+                              if self._status_wait < STATUS_MAX_WAIT else math.inf)
+            self._status_wait = self._status_wait + 1 if self._status_stage == stage else 0
+            self.trace.span(tt.STATUS, t0)
 
     def _publish(self, cmd, now_ns: int) -> None:
         c3, b3, t3 = self._cmd3, self._bad3, self._tmp3
@@ -816,14 +849,18 @@ class IKNode(Node):
         e_meas = float(np.linalg.norm(x[0] - self.kin.tcp(self.q_meas)))
         return e_ref, e_meas
 
-    def status_values(self) -> dict:
-        """Return the status entries as a dict of strings -> values."""
+    def status_values(self, errors=None) -> dict:
+        """Return the status entries as a dict of strings -> values.
+
+        Args:
+            errors: (task error, measured task error) [m] already computed, else None.
+        """
         ctl, w = self.ctl, self._win
         main = self._main
         progress = (min(ctl.cmd.sigma / main.duration, 1.0)
                     if main is not None and self.state in (TRACKING, STOPPING)
                     and ctl.trajectory is main else (1.0 if self.state == DONE else 0.0))
-        e_ref, e_meas = self.task_errors()
+        e_ref, e_meas = self.task_errors() if errors is None else errors
         field, value, reason = self.last_rejected or ('', '', '')
         return {
             'state': self.state, 'progress': progress, 'sigma': ctl.cmd.sigma,
@@ -843,8 +880,39 @@ class IKNode(Node):
         }
 
     def _on_status(self) -> None:
-        values = self.status_values()
-        st = DiagnosticStatus(name=NODE_NAME, hardware_id=self.get_fully_qualified_name())
+        """10 Hz timer: start a status message; the ticks build and publish it in stages."""
+        if self._status_stage == 0:
+            self._status_stage = 1
+        if not self.have_state:        # no IK running: all at once
+            self._status_work(math.inf)
+
+    def _status_work(self, budget_end: float) -> None:
+        """Run stages of the pending status while ``perf_counter() < budget_end`` [s].
+
+        Stages (one ~0.1-0.2 ms piece each, so that a tick plus its piece stays within T):
+        1 task errors (two TCP evaluations), 2 values and their strings (into the message
+        built once), 3 publish, 4 garbage collection (young generations; all every
+        GC_FULL_EVERY statuses).
+        """
+        while self._status_stage and time.perf_counter() < budget_end:
+            stage = self._status_stage
+            if stage == 1:
+                self._status_errors = self.task_errors()
+            elif stage == 2:
+                self._fill_status(self.status_values(self._status_errors))
+                self._win = [0, 0.0, 0.0, 0.0, 0.0]
+            elif stage == 3:
+                self._status_msg.header.stamp = self.get_clock().now().to_msg()
+                self._status_pub.publish(self._status_msg)
+                self._status_count += 1
+            elif stage == 4 and self._gc_disabled:
+                t0 = time.perf_counter_ns()
+                gc.collect(0 if self._status_count % GC_FULL_EVERY else 2)
+                self.trace.span(tt.GC, t0)
+            self._status_stage = stage + 1 if stage < STATUS_STAGES else 0
+
+    def _fill_status(self, values: dict) -> None:
+        st = self._status_msg.status[0]
         if self.guard_trips or values['state'] == STOPPING and self.stale:
             st.level = DiagnosticStatus.ERROR if self.guard_trips else DiagnosticStatus.WARN
         elif self.stale or self._win[2] > self.T:
@@ -852,20 +920,20 @@ class IKNode(Node):
         else:
             st.level = DiagnosticStatus.OK
         st.message = values['state']
-        st.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
-        msg = DiagnosticArray(status=[st])
-        msg.header.stamp = self.get_clock().now().to_msg()
-        self._status_pub.publish(msg)
-        self._win = [0, 0.0, 0.0, 0.0, 0.0]
-        self._status_count += 1
-        if self._gc_disabled:
-            gc.collect(0 if self._status_count % GC_FULL_EVERY else 2)
+        kvs = self._status_values
+        if len(kvs) != len(values):        # first status: the KeyValues, built once
+            kvs[:] = [KeyValue(key=k) for k in values]
+            st.values = kvs
+        for kv, v in zip(kvs, values.values()):
+            kv.value = str(v)
 
     # ------------------------------------------------------------------ teardown
     def destroy_node(self):
         """Stop the worker, restore the GC and the switch interval, destroy the node."""
+        if self.trace.size and self.trace_file:
+            self.trace.save(self.trace_file)
         if self._pool is not None:
-            self._pool.shutdown(wait=False, cancel_futures=True)
+            self._pool.shutdown()
         if self._gc_disabled:
             self._gc_disabled = False
             gc.unfreeze()

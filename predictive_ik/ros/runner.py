@@ -28,6 +28,7 @@ throttling (``sched_rt_runtime_us``, 95 % by default) keeps a busy FIFO process 
 the rest of the machine.
 """
 import argparse
+import contextlib
 import importlib
 import os
 import signal
@@ -123,6 +124,29 @@ def normal_priority() -> None:
             os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
     except (OSError, AttributeError):
         pass
+
+
+@contextlib.contextmanager
+def normal_priority_scope():
+    """Run the block under SCHED_OTHER, then restore the calling thread's policy.
+
+    Processes and threads started in the block inherit normal scheduling (a child process
+    started by a SCHED_FIFO thread would otherwise import its modules at that priority, on the
+    loop's CPU, before it can lower its own priority).
+    """
+    try:
+        policy, param = os.sched_getscheduler(0), os.sched_getparam(0)
+    except (OSError, AttributeError):
+        policy = param = None
+    normal_priority()
+    try:
+        yield
+    finally:
+        if policy is not None and policy != os.SCHED_OTHER:
+            try:
+                os.sched_setscheduler(0, policy, param)
+            except OSError:
+                pass
 
 
 def add_runtime_arguments(parser: argparse.ArgumentParser,
