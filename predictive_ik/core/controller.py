@@ -138,7 +138,8 @@ class PredictiveIK:
         self._z_next = np.zeros((n, r))
         self._u_lo, self._u_hi = self.limits.lower[r], self.limits.upper[r]
         cq, cqd, h_safe = self._safety_rows()
-        # C (k n, n r) acting on z.reshape(-1) = (q_1, qd_1, .., q_2, ..): joint-major (15)
+        # the limit test of the next state (kernels.advance): max(C z - h) <= LIMIT_SLACK, with
+        # C (k n, n r) acting on z.reshape(-1) = (q_1, qd_1, .., q_2, ..), joint-major (15)
         self._C_safe = np.zeros((cq.shape[0], n, n, r))
         jj = np.arange(n)
         self._C_safe[:, jj, jj, 0] = cq
@@ -146,7 +147,6 @@ class PredictiveIK:
             self._C_safe[:, jj, jj, 1] = cqd
         self._C_safe = self._C_safe.reshape(cq.shape[0] * n, n * r)
         self._h = h_safe.reshape(-1)
-        self._gap = np.zeros_like(self._h)
         self.trajectory = None
         self._table = None
         self.R_des = np.eye(3)
@@ -286,17 +286,6 @@ class PredictiveIK:
         self.cmd.status = status
         if status != 'idle':
             self.stats.brakes += 1
-
-    def _unsafe(self, z) -> bool:
-        """Return True for a state beyond the limits by more than LIMIT_SLACK.
-
-        The limits are (10)-(11) and the viability lines (23)-(24). Every test is a row
-        c_q q + c_qd qd <= h per joint, all of them one product C z - h (see _safety_rows;
-        the tick does the same inside kernels.advance).
-        """
-        np.matmul(self._C_safe, z.reshape(-1), out=self._gap)
-        self._gap -= self._h
-        return np.maximum.reduce(self._gap) > LIMIT_SLACK
 
     def _safety_rows(self):
         """Return the safety rows (c_q, c_qd, h), each (k, n).

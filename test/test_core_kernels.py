@@ -1,0 +1,71 @@
+"""The compiled kernels of the 1 ms path against plain numpy.
+
+The residual rows and the bounds are checked against brute-force prediction in test_core_qp.py.
+"""
+import numpy as np
+
+from predictive_ik import load_config
+from predictive_ik.core import kernels
+from predictive_ik.core.horizon import Integrator, make_horizon, parabolic_instants
+from predictive_ik.core.limits import JointLimits
+
+CFG = load_config()
+LIMITS = JointLimits.from_config(CFG.robot)
+N = CFG.robot.n
+
+
+def test_predict_configurations_equals_numpy():
+    rng = np.random.default_rng(1)
+    h = make_horizon(2, parabolic_instants(3, 0.1, 1e-3))
+    z, plan, prev = rng.normal(size=(N, 2)), rng.normal(size=(3, N)), rng.normal(size=(3, N))
+    Q = np.zeros((4, N))
+    half_F0 = np.ascontiguousarray(0.5 * h.Fs[0])
+    kernels.predict_configurations(np.ascontiguousarray(h.Ls[0]), z, half_F0, plan, prev, Q)
+    np.testing.assert_allclose(Q[0], z[:, 0])
+    np.testing.assert_allclose(Q[1:], h.Ls[0] @ z.T + half_F0 @ (plan + prev), atol=1e-14)
+
+
+def test_weighted_cost_equals_numpy():
+    rng = np.random.default_rng(2)
+    R, b, w = rng.normal(size=(40, 12)), rng.normal(size=40), rng.uniform(0.0, 10.0, 40)
+    n_varying = 15
+    const = R[n_varying:]
+    P_const = const.T @ (const * w[n_varying:, None])
+    P, q = np.zeros((12, 12)), np.zeros(12)
+    kernels.weighted_cost(R, b, w, n_varying, P_const, P, q)
+    np.testing.assert_allclose(P, R.T @ (R * w[:, None]), rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(q, -R.T @ (w * b), rtol=1e-12, atol=1e-12)
+    np.testing.assert_array_equal(P, P.T)
+
+
+def test_elbow_rate_is_the_scaled_path_speed_over_length():
+    rng = np.random.default_rng(3)
+    xd, s = rng.normal(size=(4, 3)), rng.uniform(0.0, 1.0, 3)
+    out = np.zeros(3)
+    kernels.elbow_rate(xd, s, 0.25, out)
+    np.testing.assert_allclose(out, np.linalg.norm(xd[1:], axis=1) * 0.25 * s, rtol=1e-14)
+
+
+def test_advance_integrates_clips_and_measures_the_limit_excess():
+    rng = np.random.default_rng(4)
+    integ = Integrator(2, 1e-3)
+    z = np.zeros((N, 2))
+    z[:, 0] = 0.5 * LIMITS.upper[0]
+    x = np.concatenate([rng.uniform(-30.0, 30.0, N), [0.7]])      # beyond the 12 rad/s^2
+    C = np.zeros((N, N, 2))
+    C[np.arange(N), np.arange(N), 0] = 1.0                         # q_j <= q_max_j
+    C = C.reshape(N, 2 * N)
+    z_next, u = np.zeros_like(z), np.zeros(N)
+    excess = kernels.advance(x, LIMITS.lower[2], LIMITS.upper[2], z, integ.phi_t, integ.gamma,
+                             C, LIMITS.upper[0], z_next, u)
+    np.testing.assert_allclose(u, np.clip(x[:N], LIMITS.lower[2], LIMITS.upper[2]))
+    ref = z.copy()
+    integ.step(ref, u)
+    np.testing.assert_allclose(z_next, ref, atol=1e-15)
+    np.testing.assert_allclose(excess, np.max(z_next[:, 0] - LIMITS.upper[0]), atol=1e-15)
+    assert excess < 0.0
+    z[3, 0] = LIMITS.upper[0][3]                                   # at the limit, moving on
+    z[3, 1] = 1.0
+    excess = kernels.advance(x, LIMITS.lower[2], LIMITS.upper[2], z, integ.phi_t, integ.gamma,
+                             C, LIMITS.upper[0], z_next, u)
+    assert excess > 1e-4
