@@ -17,7 +17,7 @@ from predictive_ik.errors import InputError
 
 #: Default knot spacing h [s].
 DEFAULT_STEP = 1e-3
-#: Largest number of knot intervals of one table (about 22 MB).
+#: Largest number of knot intervals of one table (18 floats each: about 29 MB).
 MAX_INTERVALS = 200_000
 
 
@@ -71,8 +71,9 @@ class SampledTrajectory:
         self.intervals = n
         x, xd, xdd = trajectory.sample(np.arange(n + 1) * self.h)
         knots = np.concatenate([x, self.h * xd, self.h ** 2 * xdd], axis=1).reshape(n + 1, 3, 3)
-        # row j holds both ends of interval j: g (6, 3) as (6 * 3,), one take a tick; row n
-        # repeats knot n at both ends, so that sigma >= T_tot (t = 0 in row n) needs no test
+        # row j holds both ends of interval j, g (6, 3) flattened, so that one row serves the
+        # interval; row n repeats knot n at both ends: sigma >= T_tot (t = 0 in row n) needs no
+        # special case
         ends = np.concatenate([knots[1:], knots[-1:]])
         self._table = np.ascontiguousarray(
             np.concatenate([knots, ends], axis=1).reshape(n + 1, 18))
