@@ -37,7 +37,7 @@ predictive_ik:
       eps_abs: 1.0e-5
       eps_rel: 1.0e-5
       max_iter: 4000
-      time_limit: 0.0008          # soft limit per solve [s] (OSQP time_limit), 0 = none
+      time_limit: 0.0008          # soft limit per solve [s] (OSQP and DAQP), 0 = none
       polishing: false            # OSQP polish (it prints "Polishing not needed" on stdout)
       warm_starting: true
     sim:

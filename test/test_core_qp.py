@@ -192,3 +192,17 @@ def test_daqp_presolve_drops_only_rows_that_cannot_bind():
         d = qp.data
         ax = d.A @ x
         assert np.all(ax >= d.l - 1e-9) and np.all(ax <= d.u + 1e-9)
+
+
+def test_daqp_time_limit_is_reported_as_a_failed_solve():
+    """solver.time_limit reaches DAQP (exit flag -7): the solve is not ok, x is left alone."""
+    rng = np.random.default_rng(17)
+    qp = make_qp(p=5)
+    qp.update(*tick_data(rng, qp, scale=3.0))
+    qp.set_weighted_cost(WEIGHTS)
+    x = np.full(qp.nv, 7.0)
+    res = DaqpBackend(qp.data, replace(CFG.solver, time_limit=1e-9)).solve(x, update_a=False)
+    assert not res.ok and res.status == 'daqp:-7'          # cold start: about 80 iterations
+    np.testing.assert_array_equal(x, 7.0)
+    res = DaqpBackend(qp.data, replace(CFG.solver, time_limit=0.0)).solve(x)
+    assert res.ok and res.iterations > 30

@@ -187,6 +187,10 @@ class DaqpBackend:
         self.regularisation = 0.0
         self._warm = False
         self._status = {}
+        #: DAQP's own soft time limit (exit flag -7), like OSQP's time_limit
+        self._settings = {'iter_limit': DAQP_ITER_LIMIT, 'primal_tol': DAQP_PRIMAL_TOL}
+        if settings.time_limit > 0.0:
+            self._settings['time_limit'] = settings.time_limit
         #: general rows in the last problem handed to DAQP (after the presolve)
         self.rows_used = nc - nb
 
@@ -209,8 +213,8 @@ class DaqpBackend:
         n = int(self._n[0])
         warm = {'dual_start': self._lam[:n]} if self._warm else {}
         x, _, flag, info = self._daqp.solve(self._H, d.q, self._Ag[:n - nb], self._bu[:n],
-                                            self._bl[:n], self._sense[:n], iter_limit=2000,
-                                            primal_tol=1e-9, **warm)
+                                            self._bl[:n], self._sense[:n], **self._settings,
+                                            **warm)
         self.rows_used = n - nb
         ok = flag in self._OK and math.isfinite(np.add.reduce(x))
         lam = info.get('lam') if ok and isinstance(info, dict) else None
@@ -226,6 +230,9 @@ class DaqpBackend:
         return QPResult(bool(ok), status, iters, time.perf_counter() - t0)
 
 
+#: DAQP's iteration cap and primal feasibility tolerance [SI of the rows].
+DAQP_ITER_LIMIT = 2000
+DAQP_PRIMAL_TOL = 1e-9
 #: A dynamic row whose bounds are this close is an equality (the lock rows of (20)).
 EQUALITY_GAP = 1e-12
 #: DAQP's constraint type of an equality.
