@@ -341,7 +341,7 @@ def main(argv=None) -> int:
     rec = {'js': [], 'js_stamp': [], 'cmd': [], 'tick': [], 'tick_stamp': []}
     recording = [False]
     status = {'state': None, 'values': {}}
-    windows = []          # (ticks counter, window mean step [s], window max step [s])
+    windows = []          # (ticks counter, window mean / max tick, mean / max IK step [s])
 
     def on_js(raw, r=rec):
         t = time.time_ns()
@@ -368,7 +368,9 @@ def main(argv=None) -> int:
             if recording[0]:
                 try:
                     windows.append((int(values['ticks']), float(values['solve_time_mean']),
-                                    float(values['solve_time_max'])))
+                                    float(values['solve_time_max']),
+                                    float(values.get('ik_step_time_mean', 'nan')),
+                                    float(values.get('ik_step_time_max', 'nan'))))
                 except (KeyError, ValueError):
                     pass
 
@@ -480,8 +482,10 @@ def main(argv=None) -> int:
         w = np.array(windows)
         dticks = np.diff(w[:, 0])
         mean = float(np.sum(w[1:, 1] * dticks) / max(np.sum(dticks), 1.0))
+        ik_mean = float(np.sum(w[1:, 3] * dticks) / max(np.sum(dticks), 1.0))
         print(f'ik_node step time over the window (status windows): mean {mean * 1e3:.3f} ms, '
-              f'max {w[1:, 2].max() * 1e3:.3f} ms')
+              f'max {w[1:, 2].max() * 1e3:.3f} ms (tick); IK step alone mean '
+              f'{ik_mean * 1e3:.3f} ms, max {w[1:, 4].max() * 1e3:.3f} ms')
     print('CPU use over the window [% of one core]: ' + ', '.join(
         f'{k} {100.0 * (cpu1[k] - cpu0[k]) / window:.0f}' for k in cpu0)
         + ', other processes {:.0f} (2 cores = 200 %)'.format(100.0 * sum(

@@ -317,7 +317,8 @@ class IKNode(Node):
         self.paths_received = 0
         self.paths_adopted = 0
         self._last_tick_ns = None
-        self._win = [0, 0.0, 0.0, 0.0, 0.0]   # ticks, step sum, step max, period sum, period max
+        # ticks, tick sum, tick max, period sum, period max, IK step sum, IK step max
+        self._win = [0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
         self.step_time_max = 0.0
         self.period_max = 0.0
         self._step_sum = 0.0
@@ -789,6 +790,8 @@ class IKNode(Node):
         w[0] += 1
         w[1] += step
         w[2] = max(w[2], step)
+        w[5] += cmd.solve_time                  # the IK step alone (PredictiveIK.step)
+        w[6] = max(w[6], cmd.solve_time)
         if self.event_count != n_events:
             flags |= tt.F_EVENT
         self.trace.add(tt.TICK, t_ns, int(step * NS_PER_S), flags, period_ns)
@@ -867,6 +870,7 @@ class IKNode(Node):
             't_tot': main.duration if main is not None else 0.0, 'scaling': ctl.cmd.s,
             'ik_status': ctl.cmd.status, 'task_error': e_ref, 'measured_task_error': e_meas,
             'solve_time_mean': w[1] / w[0] if w[0] else 0.0, 'solve_time_max': w[2],
+            'ik_step_time_mean': w[5] / w[0] if w[0] else 0.0, 'ik_step_time_max': w[6],
             'solve_time_max_total': self.step_time_max,
             'tick_period_mean': w[3] / w[0] if w[0] else 0.0, 'tick_period_max': w[4],
             'ticks': self.ticks, 'deadline_misses': self.deadline_misses,
@@ -900,7 +904,7 @@ class IKNode(Node):
                 self._status_errors = self.task_errors()
             elif stage == 2:
                 self._fill_status(self.status_values(self._status_errors))
-                self._win = [0, 0.0, 0.0, 0.0, 0.0]
+                self._win = [0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
             elif stage == 3:
                 self._status_msg.header.stamp = self.get_clock().now().to_msg()
                 self._status_pub.publish(self._status_msg)
