@@ -322,8 +322,9 @@ def ros_pipeline(out_dir, path: str = ROS_PATH, t_tot: float = ROS_T_TOT,
     try:
         # Both nodes on the simulation clock: the sim publishes /clock at its pace and the IK
         # node ticks on it, so a slow tick slows the simulated time instead of the robot
-        # running ahead of its reference (on the wall clock the two cores cannot hold 1 kHz
-        # for both Python nodes: the IK node reached about 500 Hz, see the README).
+        # running ahead of its reference (on the wall clock, with the recorder as a third
+        # Python process on the two cores, 1 kHz is not held reliably: README, Real time).
+        # The recorder stamps on the same clock, so the bag's receive times match the stamps.
         procs.append(NodeProcess('sim_node', [
             executable('sim_node'), '--ros-args', '-p', 'publish_clock:=true',
             '-p', f'realtime_factor:={realtime_factor}'], env, out, nice))
@@ -331,7 +332,8 @@ def ros_pipeline(out_dir, path: str = ROS_PATH, t_tot: float = ROS_T_TOT,
             executable('ik_node'), '--ros-args', '-p', 'use_sim_time:=true',
             '-p', f'state_timeout:={state_timeout}',
             '-p', f'drift_tolerance:={drift_tolerance}'], env, out, nice))
-        recorder = NodeProcess('record', [executable('record'), '-o', str(bag)], env, out)
+        recorder = NodeProcess('record', [executable('record'), '-o', str(bag), '--ros-args',
+                                          '-p', 'use_sim_time:=true'], env, out)
         procs.append(recorder)
         ik = procs[1]
         print(f'  started sim_node, ik_node, record (ROS_DOMAIN_ID {env["ROS_DOMAIN_ID"]}); '
