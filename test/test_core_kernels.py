@@ -69,3 +69,36 @@ def test_advance_integrates_clips_and_measures_the_limit_excess():
     excess = kernels.advance(x, LIMITS.lower[2], LIMITS.upper[2], z, integ.phi_t, integ.gamma,
                              C, LIMITS.upper[0], z_next, u)
     assert excess > 1e-4
+
+
+def test_the_tick_keeps_no_memory_and_allocates_little():
+    """After warm-up, 500 ticks of X1: no traced memory kept; transient peak < 16 kB.
+
+    What a tick still allocates are small Python objects: DAQP's result arrays, pinocchio's
+    6 x n Jacobian returns (no out= form), the result tuples (measured peak about 6 kB).
+    """
+    import gc
+    import tracemalloc
+
+    from predictive_ik.core import make_controller
+    from predictive_ik.paths import path_x1, Trajectory
+    from predictive_ik.robot.kinematics import default_kinematics
+    from predictive_ik.robot.static_ik import static_ik
+    kin = default_kinematics(CFG)
+    ctl = make_controller(kin, CFG.robot, CFG.ik, CFG.solver)
+    ctl.start(Trajectory(path_x1(), 2.0), static_ik(kin, CFG.robot, path_x1().start))
+    for _ in range(200):
+        ctl.step()
+    gc.disable()
+    tracemalloc.start()
+    try:
+        base, _ = tracemalloc.get_traced_memory()
+        tracemalloc.reset_peak()
+        for _ in range(500):
+            assert ctl.step().ok
+        current, peak = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+        gc.enable()
+    assert current - base < 4096, current - base
+    assert peak - base < 16384, peak - base
