@@ -57,8 +57,10 @@ def test_table_keeps_the_exact_trajectory_and_rejects_bad_steps():
     np.testing.assert_array_equal(sampled.x(0.3), traj.x(0.3))     # delegated, exact
     with pytest.raises(InputError, match='step must be > 0'):
         SampledTrajectory(traj, step=0.0)
-    with pytest.raises(InputError, match='table intervals'):
-        SampledTrajectory(Trajectory(path_x1(), MAX_INTERVALS * 2e-3), step=1e-3)
+    long = SampledTrajectory(Trajectory(path_x1(), MAX_INTERVALS * 2e-3), step=1e-3)
+    assert long.intervals == MAX_INTERVALS and abs(long.h - 2e-3) < 1e-12
+    ex, exd, _ = _errors(long.exact, long, np.random.default_rng(4).uniform(0.0, 400.0, 400))
+    assert ex < 1e-12 and exd < 1e-10      # 400 s for X1: slow, so wider knots are exact
 
 
 def test_a_line_needs_few_knots():

@@ -51,7 +51,8 @@ class SampledTrajectory:
     Args:
         trajectory: a :class:`~predictive_ik.paths.Trajectory` (anything with ``duration`` and
             ``sample(sigmas) -> (x, x', x'')``).
-        step: largest knot spacing h [s].
+        step: knot spacing h [s] (at most; a trajectory longer than MAX_INTERVALS steps gets
+            MAX_INTERVALS intervals).
     """
 
     def __init__(self, trajectory, step: float = DEFAULT_STEP):
@@ -62,11 +63,8 @@ class SampledTrajectory:
             raise InputError(f'step must be > 0 s, got {step!r}')
         self.exact = trajectory
         t_tot = float(trajectory.duration)
-        n = int(np.ceil(t_tot / step - 1e-9))
-        if n > MAX_INTERVALS:
-            raise InputError(f'trajectory duration {t_tot} s needs {n} table intervals at '
-                             f'step {step} s, more than {MAX_INTERVALS}')
-        n = max(n, 1)
+        # a long trajectory gets MAX_INTERVALS wider intervals (its derivatives are small)
+        n = min(max(int(np.ceil(t_tot / step - 1e-9)), 1), MAX_INTERVALS)
         self.h = t_tot / n
         self.intervals = n
         x, xd, xdd = trajectory.sample(np.arange(n + 1) * self.h)
