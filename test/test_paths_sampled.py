@@ -70,3 +70,19 @@ def test_a_line_needs_few_knots():
     ex, exd, exdd = _errors(traj, SampledTrajectory(traj, step=0.3 / 8),
                             np.random.default_rng(3).uniform(-0.1, 0.4, 400))
     assert ex < 1e-12 and exd < 1e-10 and exdd < 1e-8
+
+
+def test_pickled_table_leaves_work_arrays_behind_and_evaluates_the_same():
+    """The IK node's path worker sends tables to the 1 ms loop: no Scratch buffers in them."""
+    import pickle
+    traj = Trajectory(path_x1(), 2.0)
+    sampled = SampledTrajectory(traj)            # sampling 2001 knots filled the work arrays
+    fresh = len(pickle.dumps(Trajectory(path_x1(), 2.0)))          # never evaluated
+    copy = pickle.loads(pickle.dumps(sampled))
+    assert len(pickle.dumps(sampled)) < fresh + sampled._table.nbytes + 4096
+    sig = np.array([0.1, 0.7, 1.3, 1.99])
+    out = [np.zeros((4, 3)) for _ in range(4)]
+    sampled.evaluate(sig, out[0], out[1])
+    copy.evaluate(sig, out[2], out[3])
+    np.testing.assert_array_equal(out[0], out[2])
+    np.testing.assert_array_equal(copy.exact.x(sig), traj.x(sig))

@@ -38,6 +38,14 @@ class Scratch:
         self._buffers: Dict[Tuple[str, int], np.ndarray] = {}
         self._memo: Dict[Tuple[str, int], tuple] = {}
 
+    def __getstate__(self) -> dict:
+        """Pickle as empty: the work arrays are rebuilt on demand.
+
+        A path sent to another process then does not carry the buffers of its last large
+        evaluation (X1's trajectory and table: 2.6 MB pickled with them, 1.4 MB without).
+        """
+        return {'_capacity': 8, '_buffers': {}, '_memo': {}}
+
     def get(self, name: str, k: int, width: int = 0, dtype=float) -> np.ndarray:
         """Return a view of shape (k,) (``width`` 0) or (k, width) of the work array ``name``."""
         key = (name, width)
