@@ -137,16 +137,8 @@ class PredictiveIK:
         self._u = np.zeros(n)
         self._z_next = np.zeros((n, r))
         self._u_lo, self._u_hi = self.limits.lower[r], self.limits.upper[r]
-        cq, cqd, h_safe = self._safety_rows()
-        # the limit test of the next state (kernels.advance): max(C z - h) <= LIMIT_SLACK, with
-        # C (k n, n r) acting on z.reshape(-1) = (q_1, qd_1, .., q_2, ..), joint-major (15)
-        self._C_safe = np.zeros((cq.shape[0], n, n, r))
-        jj = np.arange(n)
-        self._C_safe[:, jj, jj, 0] = cq
-        if r >= 2:
-            self._C_safe[:, jj, jj, 1] = cqd
-        self._C_safe = self._C_safe.reshape(cq.shape[0] * n, n * r)
-        self._h = h_safe.reshape(-1)
+        # the limit test of the next state (kernels.advance): max(C z - h) <= LIMIT_SLACK
+        self._C_safe, self._h = self._safety_rows()
         self.trajectory = None
         self._table = None
         self.R_des = np.eye(3)
@@ -288,19 +280,26 @@ class PredictiveIK:
             self.stats.brakes += 1
 
     def _safety_rows(self):
-        """Return the safety rows (c_q, c_qd, h), each (k, n).
+        """Return (C, h): the limit rows C z <= h of a state z, (10)-(11) and (23)-(24).
 
-        The rows are q <= Q, -q <= -Q_min, qd <= Qd, -qd <= -Qd_min, qd - alpha q <= beta,
-        gamma q - qd <= -delta.
+        Per joint the rows are q <= Q, -q <= -Q_min, qd <= Qd, -qd <= -Qd_min,
+        qd - alpha q <= beta, gamma q - qd <= -delta; C (k n, n r) acts on z.reshape(-1) =
+        (q_1, qd_1, .., q_2, ..), joint-major as (15).
         """
-        lo, hi, n = self.limits.lower, self.limits.upper, self.n
+        lo, hi, n, r = self.limits.lower, self.limits.upper, self.n, self.order
         one, zero = np.ones(n), np.zeros(n)
         alpha, beta, gamma, delta = self.limits.viability()
         rows = [(one, zero, hi[0]), (-one, zero, -lo[0])]
-        if self.order >= 2:
+        if r >= 2:
             rows += [(zero, one, hi[1]), (zero, -one, -lo[1]), (-alpha, one, beta),
                      (gamma, -one, -delta)]
-        return tuple(np.array(col) for col in zip(*rows))
+        cq, cqd, h = (np.array(col) for col in zip(*rows))
+        C = np.zeros((cq.shape[0], n, n, r))
+        jj = np.arange(n)
+        C[:, jj, jj, 0] = cq
+        if r >= 2:
+            C[:, jj, jj, 1] = cqd
+        return C.reshape(cq.shape[0] * n, n * r), h.reshape(-1)
 
     def _write_command(self) -> None:
         cmd, z = self.cmd, self.z

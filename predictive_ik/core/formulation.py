@@ -352,11 +352,6 @@ class PredictiveQP:
         self.data.u[self.nu:self.nv] = s_max
         self.data.l[self.nu:self.nv] = 0.0
 
-    def level_terms(self, level: str):
-        """Return (A, b) of one level's residual."""
-        return {'task': (self.A1, self.b1), 'scaling': (self.A2, self.b2),
-                'secondary': (self.A3, self.b3), 'smoothing': (self.A4, self.b4)}[level]
-
     def set_cost(self, terms) -> None:
         """P = sum w A'A, q = -sum w A'b over (weight, level) pairs.
 

@@ -1,11 +1,11 @@
 """Compiled (numba) kernels of the 1 ms path: the QP values of one tick and the applied move.
 
 Why compiled: on these machines a numpy call on the tick's small arrays costs 1-2 us however
-little it computes, and the vectorised tick took some 200 of them (X1, p = 3: 0.35 ms a tick,
-against the 0.25 ms asked). Each kernel below replaces 5-20 such calls with one call of a few
-us; the arithmetic is that of the numpy expressions given in the docstrings. The kernels write
-into arrays allocated by their owners and allocate nothing. They are compiled on first use and
-cached on disk (numba ``cache=True``).
+little it computes, and the vectorised tick made more than 100 of them (line profile; X1,
+p = 3: 0.39 ms a tick, against the 0.25 ms asked). Each kernel below replaces 5-20 such calls
+with one call of a few us; the arithmetic is that of the numpy expressions given in the
+docstrings. The kernels write into arrays allocated by their owners and allocate nothing.
+They are compiled on first use and cached on disk (numba ``cache=True``).
 """
 from numba import njit
 import numpy as np

@@ -170,7 +170,6 @@ class DaqpBackend:
             pos, neg = np.maximum(static, 0.0), np.minimum(static, 0.0)
             self._reach_hi = np.nan_to_num(pos @ hi + neg @ lo, nan=np.inf)
             self._reach_lo = np.nan_to_num(pos @ lo + neg @ hi, nan=-np.inf)
-        self._A = data.A
         #: rows of data handed to DAQP: the box, the static rows kept, the bounded dynamic rows
         self._sel = np.arange(nc, dtype=np.intp)
         self._sel_new = np.zeros(nc, dtype=np.intp)

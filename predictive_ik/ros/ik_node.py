@@ -211,6 +211,11 @@ def _param_type(value) -> int:
     return _S
 
 
+def _fresh_window() -> list:
+    """Status window: ticks, tick sum, tick max, period sum, period max, IK step sum, max [s]."""
+    return [0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+
+
 class IKNode(Node):
     """The IK node (see the module docstring for topics, services, states and safety)."""
 
@@ -317,13 +322,8 @@ class IKNode(Node):
         self.paths_received = 0
         self.paths_adopted = 0
         self._last_tick_ns = None
-        # ticks, tick sum, tick max, period sum, period max, IK step sum, IK step max
-        self._win = [0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+        self._win = _fresh_window()
         self.step_time_max = 0.0
-        self.period_max = 0.0
-        self._step_sum = 0.0
-        self._period_sum = 0.0
-        self._periods = 0
         self._status_count = 0
         self._status_stage = 0                 # next piece of the pending status (0: none)
         self._status_wait = 0                  # ticks the pending stage has waited
@@ -744,11 +744,8 @@ class IKNode(Node):
         if self._last_tick_ns is not None:
             period_ns = now_ns - self._last_tick_ns
             period = period_ns / NS_PER_S
-            self._periods += 1
-            self._period_sum += period
             self._win[3] += period
             self._win[4] = max(self._win[4], period)
-            self.period_max = max(self.period_max, period)
             late = period > LATE_PERIOD_FACTOR * self.T
             self.late_periods += late
         else:
@@ -784,7 +781,6 @@ class IKNode(Node):
         slow = step > self.T
         self.slow_steps += slow
         self.deadline_misses += late or slow
-        self._step_sum += step
         self.step_time_max = max(self.step_time_max, step)
         w = self._win
         w[0] += 1
@@ -904,7 +900,7 @@ class IKNode(Node):
                 self._status_errors = self.task_errors()
             elif stage == 2:
                 self._fill_status(self.status_values(self._status_errors))
-                self._win = [0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+                self._win = _fresh_window()
             elif stage == 3:
                 self._status_msg.header.stamp = self.get_clock().now().to_msg()
                 self._status_pub.publish(self._status_msg)
