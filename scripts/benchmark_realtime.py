@@ -7,15 +7,18 @@ Usage (from the repository root)::
     .venv/bin/python scripts/benchmark_realtime.py [--duration 30] [--t-tot 2] [--no-stamped]
         [--executor events|single] [--probe-executor events|single] [--probe-nice N]
         [--cpus-sim LIST] [--cpus-ik LIST] [--cpus-probe LIST] [--rt-priority N]
+        [--probe-rt-priority N]
 
 Run it under ``flock /tmp/bench.lock`` on a shared machine so that benchmarks never overlap.
 
 Default scheduling (the best measured): both nodes under SCHED_FIFO priority 20 (refused
 without CAP_SYS_NICE: normal scheduling, a warning), ik_node pinned alone to the last CPU,
-sim_node and the probe to the first. The nodes' own defaults are normal scheduling without
-pinning; ``--rt-priority 0 --cpus-sim '' --cpus-ik '' --cpus-probe ''`` measures those. Under
-FIFO the probe (normal priority) is served last, so its arrival figures include its own
-queueing; the IK tick stamps are the node's own timing.
+sim_node and the probe to the first, the probe under SCHED_FIFO 10 (below the nodes, above any
+other work of the machine). The nodes' own defaults are normal scheduling without pinning;
+``--rt-priority 0 --probe-rt-priority 0 --cpus-sim '' --cpus-ik '' --cpus-probe ''`` measures
+those. The probe shares its CPU with sim_node, which preempts it, so its arrival figures
+include its own queueing (up to one sim tick); the IK tick stamps are the node's own timing.
+A resent Path is serialised once and restamped in its bytes (``path_cdr.restamp``).
 
 ``sim_node`` (real-time paced) and ``ik_node`` run as child processes; this process is the
 probe (a third process). It sends X1 (``send_path``'s sampling, TRANSIENT_LOCAL) and sends it
@@ -75,6 +78,8 @@ MAX_START_DISTANCE = 2.0
 #: Default scheduling, the best measured here (30 s runs, IK ticks on time by their stamps:
 #: no pinning, normal priority 90.7-97.7 %; FIFO 20 98.3 %; FIFO 20 and this layout 99.0-99.3 %).
 RT_PRIORITY = 20
+#: SCHED_FIFO priority of the probe: below the nodes, above normal work.
+PROBE_RT_PRIORITY = 10
 AUTO = 'auto'
 #: States of the IK node in which a new path is sent.
 RESEND_STATES = ('done', 'idle')
@@ -97,6 +102,33 @@ def all_cpu_seconds() -> dict:
             except (OSError, IndexError, ValueError):
                 pass
     return out
+
+
+def cpu_steal() -> dict:
+    """Steal time [s] of each CPU so far (/proc/stat: time the hypervisor ran something else)."""
+    out = {}
+    with open('/proc/stat', encoding='ascii') as f:
+        for line in f:
+            name, *fields = line.split()
+            if name.startswith('cpu') and name != 'cpu' and len(fields) >= 8:
+                out[name] = int(fields[7]) / CLK_TCK
+    return out
+
+
+def shared_gaps(a_ns: np.ndarray, b_ns: np.ndarray, limit_ns: float) -> int:
+    """Count the gaps (> limit_ns) of sorted stamps ``a_ns`` that overlap a gap of ``b_ns``.
+
+    Two processes on different CPUs both silent at the same time: a stall of the machine (or
+    of the host), not of either process.
+    """
+    da, db = np.diff(a_ns), np.diff(b_ns)
+    ia, ib = np.nonzero(da > limit_ns)[0], np.nonzero(db > limit_ns)[0]
+    if not ia.size or not ib.size:
+        return 0
+    a0, a1, b0, b1 = a_ns[ia], a_ns[ia + 1], b_ns[ib], b_ns[ib + 1]
+    k = np.searchsorted(b1, a0, side='right')        # first b gap ending after a starts
+    ok = k < ib.size
+    return int(np.count_nonzero(ok & (b0[np.minimum(k, ib.size - 1)] < a1)))
 
 
 def cpu_seconds(pid: int) -> float:
@@ -262,9 +294,13 @@ def main(argv=None) -> int:
                    help='executor of the probe (default: --executor)')
     p.add_argument('--probe-nice', type=int, default=0,
                    help='extra niceness increment of the probe only')
+    p.add_argument('--probe-rt-priority', type=int, default=PROBE_RT_PRIORITY, metavar='N',
+                   help='SCHED_FIFO priority of the probe (0 = normal scheduling; default '
+                        '%(default)s, below the nodes: a measuring instrument that other work '
+                        'on the machine does not delay)')
     p.add_argument('--rt-priority', type=int, default=RT_PRIORITY, metavar='N',
                    help='SCHED_FIFO priority of sim_node and ik_node (their --rt-priority; '
-                        'the probe stays at normal priority; 0 = normal scheduling; default '
+                        '0 = normal scheduling; default '
                         '%(default)s)')
     for name in ('sim', 'ik', 'probe'):
         p.add_argument(f'--cpus-{name}', default=AUTO, metavar='LIST',
@@ -296,7 +332,10 @@ def main(argv=None) -> int:
     from sensor_msgs.msg import JointState
     from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-    from predictive_ik.ros.runner import make_executor, qos_profile
+    from rclpy.serialization import serialize_message
+
+    from predictive_ik.ros.path_cdr import restamp, stamp_offsets
+    from predictive_ik.ros.runner import make_executor, qos_profile, set_rt_priority
     from predictive_ik.ros.send_path import path_message, resolve_path, sample_path
 
     def node_argv(name, cpus):
@@ -333,6 +372,8 @@ def main(argv=None) -> int:
     if args.cpus_probe:
         from predictive_ik.ros.runner import parse_cpus
         os.sched_setaffinity(0, set(parse_cpus(args.cpus_probe)))
+    if args.probe_rt_priority:
+        set_rt_priority(args.probe_rt_priority)
     geometric, t_tot = resolve_path(args.path, None, args.t_tot)
     sampled = sample_path(geometric, t_tot)
 
@@ -394,8 +435,15 @@ def main(argv=None) -> int:
             executor.spin_once(timeout_sec=0.01)
         return pred()
 
+    # the Path is serialised once; a resend writes fresh stamps into the bytes (rclpy would
+    # take tens of ms to serialise 829 poses in the probe's thread, delaying its arrivals)
+    raw_path = serialize_message(path_message(sampled))
+    stamp_at = stamp_offsets(raw_path)
+    pose_ns = np.concatenate([[0], sampled.t_ns]).astype(np.int64)
+
     def send():
-        path_pub.publish(path_message(sampled, stamp_ns=node.get_clock().now().nanoseconds))
+        now = node.get_clock().now().nanoseconds
+        path_pub.publish(restamp(raw_path, stamp_at, now + pose_ns))
         sends.append(time.monotonic())
 
     code = 1
@@ -417,6 +465,7 @@ def main(argv=None) -> int:
         pids = {'sim_node': procs[0].proc.pid, 'ik_node': procs[1].proc.pid,
                 'probe': os.getpid()}
         cpu0 = {k: cpu_seconds(pid) for k, pid in pids.items()}
+        steal0 = cpu_steal()
         all0 = all_cpu_seconds()
         recording[0] = True
         t_start = time.monotonic()
@@ -431,6 +480,7 @@ def main(argv=None) -> int:
         t_wall1 = time.time_ns()
         t_mono1 = time.monotonic_ns()
         cpu1 = {k: cpu_seconds(pid) for k, pid in pids.items()}
+        steal1 = cpu_steal()
         all1 = all_cpu_seconds()
         spin_until(lambda: False, 0.2)      # one more status
         counters1 = dict(status['values'])
@@ -456,6 +506,14 @@ def main(argv=None) -> int:
         print_intervals('IK tick stamps (source)', interval_stats(np.sort(tick_stamp)))
     print_intervals('joint_states arrivals (probe)', interval_stats(js))
     print_intervals('joint_states stamps (sim)', interval_stats(np.sort(js_stamp)))
+    if tick_stamp.size:
+        print("late IK tick intervals that overlap a gap of the sim's stamps (both CPUs "
+              'silent: a machine stall): {} of {}'.format(
+                  shared_gaps(np.sort(tick_stamp), np.sort(js_stamp), LATE_FACTOR * PERIOD
+                              * NS_PER_S),
+                  interval_stats(np.sort(tick_stamp)).get('late', 0)))
+    print('steal time over the window [ms] (hypervisor): ' + ', '.join(
+        f'{c} {1e3 * (steal1[c] - steal0.get(c, 0.0)):.0f}' for c in sorted(steal1)))
     print_latency('latency (a) arrival order', latency_arrival_order(js, cmd))
     if tick_stamp.size:
         print_latency('latency (b) stamps', latency_stamped(js_stamp, js, tick_stamp, tick))

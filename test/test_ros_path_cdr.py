@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from rclpy.serialization import deserialize_message, serialize_message
 
-from predictive_ik.ros.path_cdr import path_from_cdr, path_pose_count
+from predictive_ik.ros.path_cdr import path_from_cdr, path_pose_count, restamp, stamp_offsets
 from predictive_ik.ros.path_input import parse_path
 from predictive_ik.ros.send_path import path_message, resolve_path, sample_path
 
@@ -49,6 +49,14 @@ def test_matches_deserialize(frame_id, poses):
         assert a[:3] == b[:3]
         np.testing.assert_array_equal(a[3:], b[3:])     # NaN == NaN here
     assert path_pose_count(raw) == len(poses)
+    # restamping the bytes gives the message with those stamps (rclpy reads it)
+    stamps = [10 ** 9 * (k + 3) + 17 * k for k in range(len(poses) + 1)]
+    again = deserialize_message(restamp(raw, stamp_offsets(raw), stamps), Path)
+    assert [(s.sec, s.nanosec) for s in [again.header.stamp]
+            + [ps.header.stamp for ps in again.poses]] == [divmod(t, 10 ** 9) for t in stamps]
+    for a, b in zip(_fields(again)[3], want[3]):
+        assert a[2] == b[2]
+        np.testing.assert_array_equal(a[3:], b[3:])
 
 
 def test_x1_parses_like_the_message():
@@ -68,3 +76,5 @@ def test_truncated_or_foreign_bytes_give_none(cut):
     assert path_from_cdr(raw[:-cut]) is None
     assert path_from_cdr(b'\x00\x00' + raw[2:]) is None
     assert path_pose_count(b'\x00\x00' + raw[2:]) is None
+    assert stamp_offsets(raw[:-cut]) is None
+    assert stamp_offsets(b'\x00\x00' + raw[2:]) is None

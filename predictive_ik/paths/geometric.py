@@ -16,9 +16,16 @@ closest-point search (:mod:`predictive_ik.paths.distance`) minimises in u, so th
 to invert the arc-length map.
 """
 import abc
+from functools import cached_property
 from typing import Dict, Optional, Tuple
 
 import numpy as np
+
+
+def _frozen(a: np.ndarray) -> np.ndarray:
+    a.flags.writeable = False
+    return a
+
 
 # Largest query size whose work views are memoised (the hot path evaluates p <= 8 instants).
 MEMO_MAX_K = 16
@@ -190,15 +197,15 @@ class GeometricPath(abc.ABC):
         """Curvature vector d^2p/dl^2 (3,) [1/m] at arc length ``ell`` [m]."""
         return self.curvature_vectors([ell])[0]
 
-    @property
+    @cached_property
     def start(self) -> np.ndarray:
-        """First point p(0) (3,) [m]."""
-        return self.point(0.0)
+        """First point p(0) (3,) [m], read-only (a path does not change; computed once)."""
+        return _frozen(self.point(0.0))
 
-    @property
+    @cached_property
     def end(self) -> np.ndarray:
-        """Last point p(L) (3,) [m]."""
-        return self.point(self.length)
+        """Last point p(L) (3,) [m], read-only (computed once)."""
+        return _frozen(self.point(self.length))
 
     def __repr__(self) -> str:
         args = ', '.join(f'{k}={v!r}' for k, v in self.parameters().items())

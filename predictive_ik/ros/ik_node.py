@@ -73,6 +73,7 @@ from predictive_ik.ros.path_input import BadInput, first_far_joint, JointStateCh
 from predictive_ik.ros.path_worker import build_approach, PathWorker, Prepared, PROCESS
 from predictive_ik.ros.runner import (add_runtime_arguments, parse_cli, parse_cpus,
                                       qos_profile, run)
+from predictive_ik.ros.tick_log import ERROR, INFO, TickLogger, WARN
 from predictive_ik.ros.topics import JOINT_COMMAND, JOINT_STATES, PATH, SCALING, STATUS
 
 NODE_NAME = 'predictive_ik'
@@ -98,8 +99,14 @@ DRIFT_TOLERANCE = 0.05
 STATE_TIMEOUT = 0.02
 #: Accepted excess of a measured position over its limit [rad] (sensor noise).
 POSITION_SLACK = 1e-3
-#: Accepted relative excess of a measured speed over its limit [-] (P-PI overshoot).
-VELOCITY_SLACK = 0.1
+#: Accepted relative excess of a measured speed over its limit [-]. The plant's tracking
+#: overshoots the commanded speed: a P-PI step overshoots by 13.5 % by design (sim.controller),
+#: and 10.4 % was measured on the sim in the real-time benchmark (planar_2 at 1.634 rad/s for
+#: qd_max 1.48), for 16 ms; rejecting those states as bad input nearly stopped the robot on
+#: stale joint states (state_timeout 20 ms). A speed beyond 1.5 qd_max is not believed.
+VELOCITY_SLACK = 0.5
+#: A throttled rejection (joint states at 1 kHz) is logged at most this often [s].
+REJECT_LOG_THROTTLE = 1.0
 #: Status period [s] (10 Hz).
 STATUS_PERIOD = 0.1
 #: A tick is late when its period exceeds this multiple of T, or its step T [-].
@@ -140,6 +147,7 @@ FRAME_ID = 'world'
 
 IDLE, APPROACH, TRACKING, DONE, STOPPING = 'idle', 'approach', 'tracking', 'done', 'stopping'
 _MOVING = (APPROACH, TRACKING, STOPPING)
+_SEVERITY = {'info': INFO, 'warn': WARN, 'error': ERROR}
 
 _D, _I = ParameterType.PARAMETER_DOUBLE, ParameterType.PARAMETER_INTEGER
 _B, _S = ParameterType.PARAMETER_BOOL, ParameterType.PARAMETER_STRING
@@ -227,6 +235,7 @@ class IKNode(Node):
                 parameter_overrides).
         """
         super().__init__(NODE_NAME, **node_kwargs)
+        self.log = TickLogger(self.get_logger())     # the 1 ms path logs through this
         self._gc_disabled = False
         self._switch_interval = None
         self._pool = None
@@ -413,22 +422,16 @@ class IKNode(Node):
         """Record and log a rejected input (WARN naming the field and the value)."""
         self.last_rejected = (field, value, reason)
         self.rejections.append(self.last_rejected)
-        text = f'rejected {field} = {value!r}: {reason}'
+        text = (lambda: f'rejected {field} = {value!r}: {reason}')   # not formatted if throttled
         if throttle:
-            self.get_logger().warn(text, throttle_duration_sec=1.0)
+            self.log.warn(text, throttle=REJECT_LOG_THROTTLE)
         else:
-            self.get_logger().warn(text)
+            self.log.warn(text)
 
     def _event(self, text: str, level: str = 'info') -> None:
         self.events.append(text)
         self.event_count += 1
-        logger = self.get_logger()
-        if level == 'error':    # one call site per severity (rclpy requires it)
-            logger.error(text)
-        elif level == 'warn':
-            logger.warn(text)
-        else:
-            logger.info(text)
+        self.log.log(_SEVERITY[level], text, depth=2)
 
     def _on_state(self, raw) -> None:
         """Read a joint state: serialized bytes (the raw subscription) or a JointState."""
@@ -513,8 +516,8 @@ class IKNode(Node):
             if result is not None and result.seq == self._seq:
                 if result.kind == 'duplicate':
                     self.duplicates += 1
-                    self.get_logger().info('ignored a Path identical to one already run '
-                                           '(same stamps and positions)')
+                    self.log.info('ignored a Path identical to one already run '
+                                  '(same stamps and positions)')
                 elif result.kind == 'resume' and result.trajectory is None:
                     self._set_state(DONE, 'the interrupted path had nothing left')
                 else:
@@ -770,8 +773,7 @@ class IKNode(Node):
         try:
             cmd = self.ctl.step()
         except Exception as exc:  # noqa: BLE001 - never crash the loop: brake instead
-            self.get_logger().error(f'IK step failed ({exc!r}): braking',
-                                    throttle_duration_sec=1.0)
+            self.log.error(lambda e=exc: f'IK step failed ({e!r}): braking', throttle=1.0)
             self.ctl.hold()
             self._set_state(STOPPING, 'IK step failed', 'error')
             cmd = self.ctl.step()
@@ -808,9 +810,9 @@ class IKNode(Node):
         b3 |= t3
         if b3.any() or not math.isfinite(float(c3.sum())):
             self.guard_trips += 1
-            self.get_logger().error(f'command outside the limits or not finite: q = '
-                                    f'{cmd.q.tolist()}, qd = {cmd.qd.tolist()}; holding the '
-                                    f'last command', throttle_duration_sec=1.0)
+            self.log.error(lambda: f'command outside the limits or not finite: q = '
+                                   f'{cmd.q.tolist()}, qd = {cmd.qd.tolist()}; holding the '
+                                   'last command', throttle=1.0)
             self.ctl.hold()
             self.ctl.reset(self._last_q)
             if self.state in _MOVING:

@@ -134,3 +134,35 @@ def path_from_cdr(raw: bytes) -> Optional[PathView]:
         return PathView(header, poses)
     except (struct.error, ValueError, UnicodeDecodeError):
         return None
+
+
+def stamp_offsets(raw: bytes) -> Optional[List[int]]:
+    """Byte offsets of the stamps (header first, then each pose's) of a serialized Path.
+
+    For re-sending one Path with new stamps without serialising it again (829 poses: tens of
+    ms in rclpy): write ``sec, nanosec`` (``<iI``) at each offset. None when not plain LE CDR.
+    """
+    try:
+        if raw[:2] != CDR_LE:
+            return None
+        offsets = [HEADER]
+        _, o = _string(raw, HEADER + 8)
+        o = _align(o, 4)
+        count = _U32.unpack_from(raw, o)[0]
+        o += 4
+        for _ in range(count):
+            o = _align(o, 4)
+            offsets.append(o)
+            _, end = _string(raw, o + 8)
+            o = _align(end, 8) + POSE_BYTES
+        return offsets if o <= len(raw) else None
+    except (struct.error, ValueError, UnicodeDecodeError):
+        return None
+
+
+def restamp(raw: bytes, offsets: List[int], stamps_ns) -> bytes:
+    """Return a copy of ``raw`` with stamp i set to ``stamps_ns[i]`` [ns] (see stamp_offsets)."""
+    out = bytearray(raw)
+    for o, ns in zip(offsets, stamps_ns):
+        _STAMP.pack_into(out, o, *divmod(int(ns), 1_000_000_000))
+    return bytes(out)

@@ -48,6 +48,7 @@ from predictive_ik.errors import InputError, PredictiveIKError
 from predictive_ik.ros.conversions import ns_to_time, trajectory_point_to_arrays
 from predictive_ik.ros.runner import (add_runtime_arguments, parse_cli, parse_cpus,
                                       qos_profile, run)
+from predictive_ik.ros.tick_log import TickLogger
 from predictive_ik.ros.topics import CLOCK, JOINT_COMMAND, JOINT_STATES, TCP_POSE
 from predictive_ik.sim import robot_plant
 from predictive_ik.sim.plant import TCP_SITE
@@ -108,6 +109,7 @@ class SimNode(Node):
             node_kwargs: passed to ``rclpy.node.Node`` (context, namespace, parameter_overrides).
         """
         super().__init__(NODE_NAME, **node_kwargs)
+        self.log = TickLogger(self.get_logger())     # for the 1 ms path
         config_file = self.declare_parameter(
             'config_file', '', _descriptor('predictive_ik YAML file ("" = packaged config)', _S,
                                            read_only=True)).value
@@ -210,8 +212,8 @@ class SimNode(Node):
             target = int((time.monotonic() - self._wall0) * self._rtf / self.dt)
             due = target - self._anchor_ticks
             if due > MAX_LAG_TICKS:
-                self.get_logger().warn(f'sim fell {due} ticks behind real time; dropping them',
-                                       throttle_duration_sec=1.0)
+                self.log.warn(lambda: f'sim fell {due} ticks behind real time; dropping them',
+                              throttle=1.0)
                 self._wall0 = time.monotonic()
                 self._anchor_ticks = 0
                 due = 1
@@ -227,8 +229,7 @@ class SimNode(Node):
             try:
                 trajectory_point_to_arrays(msg, self.n, *self._stage)
             except InputError as exc:
-                self.get_logger().warn(f'joint command rejected: {exc}',
-                                       throttle_duration_sec=1.0)
+                self.log.warn(lambda e=exc: f'joint command rejected: {e}', throttle=1.0)
                 return
         np.copyto(self.q_ref, self._stage[0])
         np.copyto(self.qd_ref, self._stage[1])
