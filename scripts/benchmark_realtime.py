@@ -33,7 +33,8 @@ Figures printed:
 
 * command rate [Hz] = (N - 1) / (last - first arrival); intervals p50 / p99 / max [ms];
   **on time** = share of intervals <= 1.5 T = 1.5 ms (the IK node's own ``late`` test,
-  ``LATE_PERIOD_FACTOR``; goal >= 99.9 %); missing ticks = window / T - intervals;
+  ``LATE_PERIOD_FACTOR``; goal >= 99.9 %, judged on the IK tick stamps when stamped);
+  missing ticks = window / T - intervals;
 * the same for the IK node's tick stamps (its timer as seen at the source, without the
   probe's own scheduling jitter) and for the joint states (the sim's pacing);
 * end-to-end latency JointState -> command, two methods:
@@ -561,8 +562,12 @@ def main(argv=None) -> int:
             print_trace_report(trace_file, t_mono0, t_mono1)
         else:
             print(f'no tick trace in {trace_file}')
-    verdict = cmd_st.get('on_time', 0.0) >= ON_TIME_GOAL
-    print(f'goal on time >= {ON_TIME_GOAL} % (commands at the probe): '
+    # the goal is the node's: its ticks by their own stamps; the probe's arrivals add the
+    # probe's queueing behind sim_node on their shared CPU (printed above)
+    judged, st = (('IK ticks by their stamps', interval_stats(np.sort(tick_stamp)))
+                  if tick_stamp.size else ('commands at the probe', cmd_st))
+    verdict = st.get('on_time', 0.0) >= ON_TIME_GOAL
+    print(f'goal on time >= {ON_TIME_GOAL} % ({judged}: {st.get("on_time", 0.0):.3f} %): '
           f'{"met" if verdict else "NOT met"}')
     return code
 

@@ -44,6 +44,7 @@ from collections import deque
 from dataclasses import fields, replace
 import gc
 import math
+import os
 import sys
 import time
 from typing import Optional, Sequence
@@ -185,6 +186,13 @@ NODE_PARAMETERS = {
     'publish_joint_trajectory': (_B, False, None, None,
                                  'also publish predictive_ik/joint_trajectory'),
 }
+
+
+def worker_cpus() -> tuple:
+    """Return the path worker's CPUs: those this process is not pinned to (() if none)."""
+    mine = os.sched_getaffinity(0)
+    others = set(range(os.cpu_count() or 1)) - mine
+    return tuple(sorted(others))
 
 
 def _descriptor(description: str, ptype: int, lo=None, hi=None, read_only=False):
@@ -379,7 +387,7 @@ class IKNode(Node):
         self.add_on_set_parameters_callback(self._traced(tt.PARAMETERS,
                                                          self._on_set_parameters))
         # the worker runs at normal priority even when the node runs under SCHED_FIFO
-        self._pool = PathWorker(robot, self.path_worker)
+        self._pool = PathWorker(robot, self.path_worker, cpus=worker_cpus())
         self._tick_timer = self.create_timer(self.T, self._on_tick)
         self._status_timer = self.create_timer(STATUS_PERIOD,
                                                self._traced(tt.STATUS, self._on_status))

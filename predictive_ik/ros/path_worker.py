@@ -18,6 +18,7 @@ not survive pickling), other failures as the future's exception.
 """
 from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
 import multiprocessing
+import os
 import threading
 import time
 from typing import NamedTuple, Optional
@@ -61,10 +62,18 @@ class Prepared(NamedTuple):
     approach: Optional[Trajectory] = None
 
 
-def init_worker(robot, low_priority: bool = True) -> None:
-    """Set the worker up: normal scheduling, its own Kinematics of ``robot`` (RobotConfig)."""
+def init_worker(robot, low_priority: bool = True, cpus=()) -> None:
+    """Set the worker up: normal scheduling, its own Kinematics of ``robot`` (RobotConfig).
+
+    ``cpus``: the CPUs of a worker process (empty: those it inherited).
+    """
     if low_priority:
         normal_priority()
+    if cpus:
+        try:
+            os.sched_setaffinity(0, set(cpus))
+        except OSError:         # CPUs this container does not allow: keep the inherited ones
+            pass
     _STATE.robot = robot
     _STATE.kin = Kinematics(robot.urdf_path(), robot.joints, task_frame=robot.task_frame,
                             secondary_frame=robot.secondary_frame, max_batch=WORKER_BATCH)
@@ -155,9 +164,11 @@ class PathWorker:
     Args:
         robot: RobotConfig of the node (the worker builds its own Kinematics from it).
         kind: :data:`PROCESS` or :data:`THREAD`.
+        cpus: CPUs of the worker process (default: the node's); a node pinned to its own CPU
+            gives the others, so that a preparation never runs on the loop's CPU.
     """
 
-    def __init__(self, robot, kind: str = PROCESS):
+    def __init__(self, robot, kind: str = PROCESS, cpus=()):
         """Start the worker (the process is started now, by a no-op job)."""
         if kind not in WORKER_KINDS:
             raise BadInput('path_worker', kind, f'must be one of {list(WORKER_KINDS)}')
@@ -165,7 +176,7 @@ class PathWorker:
         if kind == PROCESS:
             self._pool = ProcessPoolExecutor(
                 max_workers=1, mp_context=multiprocessing.get_context('spawn'),
-                initializer=init_worker, initargs=(robot,))
+                initializer=init_worker, initargs=(robot, True, tuple(cpus)))
             # the child process and the executor's helper threads start here: at normal
             # priority (the child imports for ~1 s before its initializer runs)
             with normal_priority_scope():
