@@ -31,6 +31,8 @@ predictive_ik:
       hierarchy_tolerance: 0.0    # how far a later level may move an earlier level's residual
       smoothing: 1.0              # weight of the move-determining level w4 in (21) (core/formulation.py)
       preview: nominal            # x'(sigma0 + tau_i) as (19) (nominal) | x'(sigma0 + s tau_i) (scaled)
+      tie_release: 0.25           # weighted + nominal preview: the u_1 - u_2 tie of w4 weighs
+                                  # min(1, (s / tie_release)^2), 0 = off (README: the crawl)
       stop_time: 0.3              # s ramps from its value to 0 in this time on a stop request [s]
     solver:
       backend: daqp               # daqp | osqp (see README: OSQP misses the applied-move accuracy)

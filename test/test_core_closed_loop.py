@@ -131,6 +131,26 @@ def test_x1_fast_path_scales_and_keeps_the_path(kin, q_x1):
     assert e_pred < e_local / 3.0
 
 
+def test_tie_release_ends_the_crawl_on_fast_x1(kin, q_x1):
+    """Weighted form, nominal preview, X1 at 1 s: the tie release ends the crawl.
+
+    With the u_1 - u_2 tie at full weight s crawls (s_mean 0.043 measured, not done in 13 s);
+    released below s = 0.25 the path is done within 10 s.
+    """
+    path, t_tot = path_x1(), 1.0
+    runs = {}
+    for release in (0.0, 0.25):
+        cfg = CFG.with_ik(formulation='weighted', preview='nominal', tie_release=release)
+        ctl = make_controller(kin, cfg.robot, cfg.ik, cfg.solver)
+        log = run_closed_loop(ctl, Trajectory(path, t_tot), q_x1, t_max=10.0)
+        assert_within_limits(log, cfg.robot)
+        runs[release] = (ctl.done, log.s[motion(log, t_tot)].mean(),
+                         distance_to_path(path, log.tcp).max())
+    assert not runs[0.0][0] and runs[0.0][1] < 0.08, runs
+    assert runs[0.25][0] and runs[0.25][1] > 0.1, runs
+    assert runs[0.25][2] < 5e-4, runs
+
+
 def test_slow_path_runs_unscaled(kin, q_x1):
     cfg = CFG.with_ik(formulation='hierarchical')
     log = run_closed_loop(make_controller(kin, cfg.robot, cfg.ik, cfg.solver),

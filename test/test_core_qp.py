@@ -125,6 +125,24 @@ def test_update_path_equals_fresh_build(hierarchical):
     np.testing.assert_array_equal(warm.R, fresh.R)
 
 
+def test_tie_scale_weighs_the_tie_rows_of_w4():
+    """set_tie_scale(a): P = R' W R with the n rows of u_1 - u_2 weighted a w4 (brute force)."""
+    rng = np.random.default_rng(11)
+    qp = make_qp()
+    qp.update(*tick_data(rng, qp))
+    qp.set_weights(WEIGHTS)
+    for a in (0.3, 1e-4, 1.0, 0.0):
+        qp.set_tie_scale(a)
+        qp.weighted_cost()
+        w = np.concatenate([np.full(rows.stop - rows.start, WEIGHTS[name])
+                            for name, rows in qp.level_rows.items()])
+        tie = qp.level_rows['smoothing'].start
+        w[tie:tie + qp.n] *= a
+        np.testing.assert_allclose(qp.data.P, qp.R.T @ (w[:, None] * qp.R), rtol=1e-12,
+                                   atol=1e-9)
+        np.testing.assert_allclose(qp.data.q, -qp.R.T @ (w * qp.b), rtol=1e-12, atol=1e-9)
+
+
 @pytest.mark.parametrize('backend', [OsqpBackend, DaqpBackend])
 def test_warm_solver_equals_fresh_set_up(backend):
     rng = np.random.default_rng(11)

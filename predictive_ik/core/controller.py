@@ -130,6 +130,9 @@ class PredictiveIK:
         self._sig_all = np.zeros(p + 1)
         self._inv_length = 1.0
         self._scaled_preview = ik.preview == 'scaled'
+        # the weighted form with the nominal preview releases the u_1 - u_2 tie at low s
+        self._tie_release = ik.tie_release if not (self.hierarchical or self._scaled_preview) \
+            else 0.0
         self._ec = np.zeros(self.m)
         self._Jm = kin.J[1:p + 1, :self.m, :]      # views: the kinematics writes them in place
         self._Jez = kin.Je[1:p + 1, 2, :]
@@ -353,6 +356,8 @@ class PredictiveIK:
             ok = self._solve_hierarchical(s_cap)
         else:
             qp.set_scaling_cap(s_cap)
+            if self._tie_release > 0.0:
+                qp.set_tie_scale(min(1.0, (self.cmd.s / self._tie_release) ** 2))
             qp.weighted_cost()
             res = self.backend.solve(self.x, update_a=False)
             ok = res.ok

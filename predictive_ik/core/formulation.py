@@ -190,7 +190,9 @@ class PredictiveQP:
             start += a.shape[0]
         (self.A1, self.b1), (self.A2, self.b2), (self.A3, self.b3), (self.A4, self.b4) = views
         p, n = self.p, self.n
-        self._vel_row0 = self.level_rows['smoothing'].start + self._vel_rows.start
+        w4 = self.level_rows['smoothing'].start
+        self._tie_rows = slice(w4, w4 + self._vel_rows.start)     # n rows when c >= 2, else none
+        self._vel_row0 = w4 + self._vel_rows.start
         self._sqrt_vel = np.sqrt(VELOCITY_SHARE)
         if self.secondary == 'joint_range':
             self._b3v = self.b3.reshape(p, n)
@@ -198,13 +200,27 @@ class PredictiveQP:
         self._row_w_col = self._row_w[:, None]
         self._n_varying = self.level_rows['secondary'].stop    # rows of w1..w3
         self._P_const = np.zeros((self.nv, self.nv))
+        self._P_base = np.zeros((self.nv, self.nv))    # P_const with the tie at full weight
+        self._P_tie = np.zeros((self.nv, self.nv))     # the tie's part of P_base
+        self.tie_scale = 1.0
 
     def set_weights(self, weights) -> None:
         """Row weights of (21) from {level: lambda}; sums the constant part of P once."""
         for name, rows in self.level_rows.items():
             self._row_w[rows] = weights.get(name, 0.0)
         const = self.R[self._n_varying:]
-        self._P_const[:] = const.T @ (const * self._row_w_col[self._n_varying:])
+        self._P_base[:] = const.T @ (const * self._row_w_col[self._n_varying:])
+        tie = self.R[self._tie_rows]
+        self._P_tie[:] = weights.get('smoothing', 0.0) * (tie.T @ tie)
+        self._P_const[:] = self._P_base
+        self.tie_scale = 1.0
+
+    def set_tie_scale(self, a: float) -> None:
+        """Weigh the u_1 - u_2 tie of w4 by a in [0, 1]: P_const = P_base + (a - 1) w4 T' T."""
+        if a != self.tie_scale:
+            np.multiply(self._P_tie, a - 1.0, out=self._P_const)
+            self._P_const += self._P_base
+            self.tie_scale = a
 
     def set_weighted_cost(self, weights) -> None:
         """(21): P = sum_k w_k A_k' A_k, q = -sum_k w_k A_k' b_k for {level: w_k}."""

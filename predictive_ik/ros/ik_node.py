@@ -163,7 +163,7 @@ CORE_RANGES = {
     'ik.clik_gain': (_D, 0.0, 1e4), 'ik.task_dim': (_I, 3, 6),
     'ik.secondary_task': (_S, None, None), 'ik.viability_rho': (_D, 1e-3, 1.0),
     'ik.hierarchy_tolerance': (_D, 0.0, 1.0), 'ik.smoothing': (_D, 0.0, 1e6),
-    'ik.stop_time': (_D, 1e-3, 60.0),
+    'ik.stop_time': (_D, 1e-3, 60.0), 'ik.tie_release': (_D, 0.0, 1.0),
     'solver.backend': (_S, None, None), 'solver.eps_abs': (_D, 1e-12, 1.0),
     'solver.eps_rel': (_D, 1e-12, 1.0), 'solver.max_iter': (_I, 1, 1_000_000),
     'solver.time_limit': (_D, 0.0, 1.0), 'solver.polishing': (_B, None, None),
