@@ -430,11 +430,9 @@ class IKNode(Node):
         """Record and log a rejected input (WARN naming the field and the value)."""
         self.last_rejected = (field, value, reason)
         self.rejections.append(self.last_rejected)
-        text = (lambda: f'rejected {field} = {value!r}: {reason}')   # not formatted if throttled
-        if throttle:
-            self.log.warn(text, throttle=REJECT_LOG_THROTTLE)
-        else:
-            self.log.warn(text)
+        # a callable: the line is not even formatted when throttled
+        self.log.warn(lambda: f'rejected {field} = {value!r}: {reason}',
+                      throttle=REJECT_LOG_THROTTLE if throttle else 0.0)
 
     def _event(self, text: str, level: str = 'info') -> None:
         self.events.append(text)
