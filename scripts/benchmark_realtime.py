@@ -13,11 +13,11 @@ Run it under ``flock /tmp/bench.lock`` on a shared machine so that benchmarks ne
 
 Default scheduling (the best measured): both nodes under SCHED_FIFO priority 20 (refused
 without CAP_SYS_NICE: normal scheduling, a warning), ik_node pinned alone to the last CPU,
-sim_node and the probe to the first, the probe under SCHED_FIFO 10 (below the nodes, above any
-other work of the machine). The nodes' own defaults are normal scheduling without pinning;
+sim_node and the probe to the first, the probe under SCHED_FIFO 30 (above the nodes: its
+short callbacks preempt sim_node, so that its arrival times are not its own queueing; see
+PROBE_RT_PRIORITY). The nodes' own defaults are normal scheduling without pinning;
 ``--rt-priority 0 --probe-rt-priority 0 --cpus-sim '' --cpus-ik '' --cpus-probe ''`` measures
-those. The probe shares its CPU with sim_node, which preempts it, so its arrival figures
-include its own queueing (up to one sim tick); the IK tick stamps are the node's own timing.
+those. The IK tick stamps are the node's own timing, and the goal is judged on them.
 A resent Path is serialised once and restamped in its bytes (``path_cdr.restamp``).
 
 ``sim_node`` (real-time paced) and ``ik_node`` run as child processes; this process is the
@@ -79,8 +79,12 @@ MAX_START_DISTANCE = 2.0
 #: Default scheduling, the best measured here (30 s runs, IK ticks on time by their stamps:
 #: no pinning, normal priority 90.7-97.7 %; FIFO 20 98.3 %; FIFO 20 and this layout 99.0-99.3 %).
 RT_PRIORITY = 20
-#: SCHED_FIFO priority of the probe: below the nodes, above normal work.
-PROBE_RT_PRIORITY = 10
+#: SCHED_FIFO priority of the probe: above the nodes, so that its arrival times are the
+#: nodes' output and not its own queueing (its callbacks only read a clock and append). Measured
+#: (30 s runs): commands on time at the probe 99.90-99.94 % at 30, 98.42-99.90 % at 10 (below
+#: sim_node, which then preempts it), 99.31 % at normal priority; the sim's own stamps were
+#: late 35-41 times a run at 30, 4-19 at 10.
+PROBE_RT_PRIORITY = 30
 AUTO = 'auto'
 #: States of the IK node in which a new path is sent.
 RESEND_STATES = ('done', 'idle')
@@ -297,8 +301,8 @@ def main(argv=None) -> int:
                    help='extra niceness increment of the probe only')
     p.add_argument('--probe-rt-priority', type=int, default=PROBE_RT_PRIORITY, metavar='N',
                    help='SCHED_FIFO priority of the probe (0 = normal scheduling; default '
-                        '%(default)s, below the nodes: a measuring instrument that other work '
-                        'on the machine does not delay)')
+                        '%(default)s, above the nodes: a measuring instrument that is not '
+                        'kept waiting)')
     p.add_argument('--rt-priority', type=int, default=RT_PRIORITY, metavar='N',
                    help='SCHED_FIFO priority of sim_node and ik_node (their --rt-priority; '
                         '0 = normal scheduling; default '
