@@ -72,6 +72,7 @@ def test_follows_path_on_sim(env):
     events = ' | '.join(ik.events)
     assert 'approach' in events and 'tracking' in events and 'done' in events, events
     assert len(ik.rejections) == 0, list(ik.rejections)
+    assert ik.stall_warnings == 0, list(ik.events)
 
     s = np.array([m.data for m in scaling])
     assert s.size > 100 and np.all((s >= 0.0) & (s <= 1.0))
@@ -174,3 +175,21 @@ def test_parameters_have_ranges(env):
     assert ik.get_parameter('ik.tie_release').value == pytest.approx(0.25)
     assert ik.set_parameters([Parameter('ik.tie_release', value=0.0)])[0].successful
     assert env.spin_until(lambda: ik.ctl.cfg.tie_release == 0.0, TIMEOUT)
+
+
+def test_stalled_timing_law_is_warned_once(env):
+    # a 3 cm circle in 5 ms asks for 38 m/s: s stays below STALL_SCALING
+    env.add(EchoPlant(env.context, env.namespace))
+    ik = ik_node(env, stall_warning_time=0.05)
+    pub = path_publisher(env)
+    assert env.spin_until(lambda: ik.have_state and ik.ticks > 20, TIMEOUT)
+    center = HOME_TCP + [0.0, 0.0, RADIUS]
+    pub.publish(path_msg(circle_points(center, RADIUS, n=100, phase=1.5 * np.pi), 0.005))
+    assert env.spin_until(lambda: ik.stall_warnings > 0, TIMEOUT), list(ik.events)
+    ticks = ik.ticks
+    env.spin_until(lambda: ik.ticks > ticks + 300, TIMEOUT)     # still stalled: no repeat
+    stalls = [e for e in ik.events if e.startswith('timing law stalled')]
+    assert ik.stall_warnings == 1 and len(stalls) == 1, list(ik.events)
+    assert ik.state == 'tracking' and ik.ctl.cmd.s < 0.05, (ik.state, ik.ctl.cmd.s)
+    assert 'T_tot = 0.005 s' in stalls[0] and 'ik.preview = nominal' in stalls[0], stalls
+    assert ik.status_values()['stall_warnings'] == 1

@@ -12,7 +12,7 @@ Topics (relative, remappable):
   ``predictive_ik/joint_trajectory`` (trajectory_msgs/JointTrajectory with joint names and that
   point, parameter ``publish_joint_trajectory``); at 10 Hz ``predictive_ik/status``
   (diagnostic_msgs/DiagnosticArray: state, progress, task error, solve and tick times,
-  deadline misses, solver failures, brakes, last rejected input).
+  deadline misses, solver failures, brakes, stall warnings, last rejected input).
 
 Services ``~/stop`` and ``~/cancel`` (std_srvs/Trigger): stop along the path (s ramps to 0 over
 ``ik.stop_time``, the TCP stays on the path), then hold. ``stop`` also drops queued paths;
@@ -30,7 +30,9 @@ from ``idle``/``done`` it starts from the measured state (``ctl.start``).
 Safety: a joint state that is malformed, non-finite or out of limits is rejected (WARN, status);
 with no valid state for ``state_timeout`` the reference brakes at the acceleration limit
 (``ctl.hold``) and the interrupted path resumes, from where it stopped, when the state returns;
-a measured/reference gap above ``drift_tolerance`` brakes and drops the path. Bad paths are
+a measured/reference gap above ``drift_tolerance`` brakes and drops the path. Tracking with
+s < 0.05 for ``stall_warning_time`` gets one WARN (a path too fast for the robot, or one that
+stalls the nominal preview, README) and the motion goes on. Bad paths are
 rejected with the field and the value; the robot keeps its motion. Path decoding, validation,
 spline and table building and the static-IK reachability check run in a worker
 (``path_worker``: a child process by default, so that this work never holds the GIL the 1 ms
@@ -106,6 +108,10 @@ POSITION_SLACK = 1e-3
 #: qd_max 1.48), for 16 ms; rejecting those states as bad input nearly stopped the robot on
 #: stale joint states (state_timeout 20 ms). A speed beyond 1.5 qd_max is not believed.
 VELOCITY_SLACK = 0.5
+#: Below this s the timing law counts as stalled [-] (see the stall_warning_time parameter).
+STALL_SCALING = 0.05
+#: Tracking with s < STALL_SCALING for this long gets one warning [s] (0: never).
+STALL_WARNING_TIME = 2.0
 #: A throttled rejection (joint states at 1 kHz) is logged at most this often [s].
 REJECT_LOG_THROTTLE = 1.0
 #: Status period [s] (10 Hz).
@@ -183,6 +189,8 @@ NODE_PARAMETERS = {
     'drift_tolerance': (_D, DRIFT_TOLERANCE, 1e-4, 3.0,
                         'largest measured - reference gap [rad]'),
     'state_timeout': (_D, STATE_TIMEOUT, 1e-3, 10.0, 'joint_states older than this: stop [s]'),
+    'stall_warning_time': (_D, STALL_WARNING_TIME, 0.0, 600.0,
+                           'warn once when s < 0.05 this long while tracking (0: never) [s]'),
     'publish_joint_trajectory': (_B, False, None, None,
                                  'also publish predictive_ik/joint_trajectory'),
 }
@@ -335,6 +343,8 @@ class IKNode(Node):
         self.late_periods = 0
         self.slow_steps = 0
         self.guard_trips = 0
+        self.stall_warnings = 0
+        self._stall_ticks = 0
         self.states_rejected = 0
         self.paths_received = 0
         self.paths_adopted = 0
@@ -568,6 +578,7 @@ class IKNode(Node):
         self._main = main
         self._resume = None
         self._settle_ticks = 0
+        self._stall_ticks = 0
         self.paths_adopted += 1
         what = 'resumed the interrupted path' if prep.kind == 'resume' else (
             f'{"preempted by" if moving else "started"} a path of {prep.n_points} poses')
@@ -698,6 +709,9 @@ class IKNode(Node):
                 self._resume = None
                 self._set_state(STOPPING, 'measured state drifted from the reference', 'warn')
 
+        if self.state == TRACKING and not ctl.stop_requested:
+            self._watch_stall()
+
         state = self.state
         settle = int(round(SETTLE_TIME / self.T))
         if state == APPROACH and ctl.trajectory is not None \
@@ -740,6 +754,22 @@ class IKNode(Node):
                 self._next_job = ('resume', self._seq, self._resume)
                 self._resume = None
                 self._submit()
+
+    def _watch_stall(self) -> None:
+        """Warn once when s stays below STALL_SCALING for stall_warning_time while tracking."""
+        if self.ctl.cmd.s >= STALL_SCALING:
+            self._stall_ticks = 0
+            return
+        self._stall_ticks += 1
+        limit = self.params['stall_warning_time']
+        if limit > 0.0 and self._stall_ticks == int(round(limit / self.T)):
+            self.stall_warnings += 1
+            cmd, main = self.ctl.cmd, self._main
+            self._event(f'timing law stalled: s = {cmd.s:.3g} < {STALL_SCALING} for {limit:g} s '
+                        f'at sigma = {cmd.sigma:.3g} of T_tot = {main.duration:.3g} s; the path '
+                        f'may be too fast for this robot, or its bends for ik.preview = '
+                        f'{self.config.ik.preview} (ik.preview scaled previews at the current '
+                        f'rate, README)', 'warn')
 
     def _at_rest(self) -> bool:
         """Return True when the reference speed is below REST_SPEED (always true for r = 1)."""
@@ -880,7 +910,8 @@ class IKNode(Node):
             'ticks': self.ticks, 'deadline_misses': self.deadline_misses,
             'late_periods': self.late_periods, 'slow_steps': self.slow_steps,
             'solver_failures': ctl.stats.failures, 'brakes': ctl.stats.brakes,
-            'guard_trips': self.guard_trips, 'joint_states_stale': self.stale,
+            'guard_trips': self.guard_trips, 'stall_warnings': self.stall_warnings,
+            'joint_states_stale': self.stale,
             'joint_states_rejected': self.states_rejected, 'rejected_inputs': len(
                 self.rejections), 'last_rejected_field': field, 'last_rejected_value': value,
             'last_rejected_reason': reason,
