@@ -81,9 +81,9 @@ MAX_START_DISTANCE = 2.0
 RT_PRIORITY = 20
 #: SCHED_FIFO priority of the probe: above the nodes, so that its arrival times are the
 #: nodes' output and not its own queueing (its callbacks only read a clock and append). Measured
-#: (30 s runs): commands on time at the probe 99.90-99.94 % at 30, 98.42-99.90 % at 10 (below
+#: (30 s runs): commands on time at the probe 99.77-99.94 % at 30, 98.42-99.90 % at 10 (below
 #: sim_node, which then preempts it), 99.31 % at normal priority; the sim's own stamps were
-#: late 35-41 times a run at 30, 4-19 at 10.
+#: late 27-59 times a run at 30, 4-19 at 10.
 PROBE_RT_PRIORITY = 30
 AUTO = 'auto'
 #: States of the IK node in which a new path is sent.
@@ -134,6 +134,13 @@ def shared_gaps(a_ns: np.ndarray, b_ns: np.ndarray, limit_ns: float) -> int:
     k = np.searchsorted(b1, a0, side='right')        # first b gap ending after a starts
     ok = k < ib.size
     return int(np.count_nonzero(ok & (b0[np.minimum(k, ib.size - 1)] < a1)))
+
+
+def page_faults(pid: int) -> tuple:
+    """(minor, major) page faults of process ``pid`` so far (/proc/<pid>/stat fields 10, 12)."""
+    with open(f'/proc/{pid}/stat', encoding='ascii') as f:
+        fields = f.read().rsplit(')', 1)[1].split()
+    return int(fields[7]), int(fields[9])
 
 
 def cpu_seconds(pid: int) -> float:
@@ -471,6 +478,7 @@ def main(argv=None) -> int:
                 'probe': os.getpid()}
         cpu0 = {k: cpu_seconds(pid) for k, pid in pids.items()}
         steal0 = cpu_steal()
+        faults0 = {k: page_faults(pid) for k, pid in pids.items()}
         all0 = all_cpu_seconds()
         recording[0] = True
         t_start = time.monotonic()
@@ -486,6 +494,7 @@ def main(argv=None) -> int:
         t_mono1 = time.monotonic_ns()
         cpu1 = {k: cpu_seconds(pid) for k, pid in pids.items()}
         steal1 = cpu_steal()
+        faults1 = {k: page_faults(pid) for k, pid in pids.items()}
         all1 = all_cpu_seconds()
         spin_until(lambda: False, 0.2)      # one more status
         counters1 = dict(status['values'])
@@ -554,6 +563,8 @@ def main(argv=None) -> int:
         + ', other processes {:.0f} (2 cores = 200 %)'.format(100.0 * sum(
             t - all0.get(pid, 0.0) for pid, t in all1.items()
             if pid not in pids.values()) / window))
+    print('page faults over the window (minor / major): ' + ', '.join(
+        f'{k} {faults1[k][0] - faults0[k][0]} / {faults1[k][1] - faults0[k][1]}' for k in pids))
     log = procs[1].log_path.read_text(encoding='utf-8', errors='replace')
     print('ik_node log (whole run): {} stops on stale joint_states, {} on drift, {} paths '
           'started, {} rejected inputs'.format(
