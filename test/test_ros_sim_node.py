@@ -108,3 +108,47 @@ def test_parameters_have_ranges(env):
     result = sim.set_parameters([Parameter('sim.payload_mass', value=1.0)])[0]
     assert not result.successful  # read-only: the plant is built once
     assert sim.get_parameter('sim.payload_mass').value == CONFIG.sim.payload_mass
+
+
+def _ramp_with_gap(sim, joint, speed, gap, ticks=400, gap_at=200):
+    """Command joint at constant speed from home, with ``gap`` ticks without a command.
+
+    The node's timer is not spun: each tick is one ``step()``, the commands go straight to the
+    subscription callback. Returns the plant's measured speeds of that joint, one per tick.
+    """
+    T = sim.dt
+    qd = np.zeros(9)
+    qd[joint] = speed
+    speeds = []
+    for k in range(ticks):
+        if not gap_at <= k < gap_at + gap:
+            q = HOME.copy()
+            q[joint] += speed * T * (k + 1)
+            sim._on_command(arrays_to_trajectory_point(q, qd, np.zeros(9)))
+        sim.step()
+        speeds.append(sim.plant.qd[joint])
+    return np.array(speeds)
+
+
+def test_missed_commands_are_continued_at_their_velocity(env):
+    joint, speed, gap = 4, 0.9 * CONFIG.robot.qd_max[4], 30      # iiwa_3, 30 ms of no command
+    cont = _sim(env)                                 # default command_timeout 0.05 s > 30 ms
+    held = env.add(SimNode(context=env.context, namespace=env.namespace + '/held',
+                           parameter_overrides=[Parameter('command_timeout', value=0.0)]))
+    v_cont = _ramp_with_gap(cont, joint, speed, gap)
+    v_held = _ramp_with_gap(held, joint, speed, gap)
+    limit = CONFIG.robot.qd_max[joint]
+    # continued: the joint keeps its speed through the gap (P-PI transient of the start only)
+    assert np.max(np.abs(v_cont[150:])) < 1.02 * speed, np.max(np.abs(v_cont[150:]))
+    # held (command_timeout 0: the old behaviour): the joint lags, then overshoots its limit
+    assert np.max(np.abs(v_held[150:])) > limit, np.max(np.abs(v_held[150:]))
+    # the continuation is clipped to the joint range and stops after command_timeout
+    cont._on_command(arrays_to_trajectory_point(CONFIG.robot.q_max - 1e-3, np.full(9, 1.0),
+                                                np.zeros(9)))
+    cont.step()
+    for _ in range(int(round(0.05 / cont.dt)) + 5):
+        q, qd, qdd = cont._reference()
+        assert np.all(q <= CONFIG.robot.q_max) and not qdd.any()
+        cont.step()
+    q, qd, qdd = cont._reference()
+    assert not qd.any() and np.array_equal(q, CONFIG.robot.q_max)

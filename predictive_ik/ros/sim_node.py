@@ -11,9 +11,16 @@ held joint reference and publishes:
   are then simulated time, otherwise the node clock.
 
 It subscribes ``predictive_ik/joint_command`` (trajectory_msgs/JointTrajectoryPoint: positions,
-velocities, accelerations = q_ref, qd_ref, qdd_ref, URDF order). The last command is held; once
-no command has arrived for ``command_timeout`` [s] its velocity and acceleration are zeroed so
-the robot holds the last position. Before the first command the reference is ``robot.q_home``.
+velocities, accelerations = q_ref, qd_ref, qdd_ref, URDF order). A tick without a new command
+continues the last one at its velocity, as a robot controller interpolates between setpoints:
+``a`` ticks after it, q = clip(q_ref + a T qd_ref, q_min, q_max), qd = qd_ref, qdd = 0. Holding
+q_ref instead lets the position error grow over missed commands, and the P term drives the
+joint past its speed limit when they resume: iiwa_3 at 1.57 rad/s with 30 ms of commands
+missing reached 1.86 rad/s held (qd_max 1.74), 1.565 continued (test_ros_sim_node); in a
+real-time benchmark run the IK node measured it at 2.66 rad/s 0.1 s after a 20 ms gap in the
+joint states. ``command_timeout`` 0 holds the command as it is. Once no command has arrived for
+``command_timeout`` [s] the robot holds the last continued position with zero velocity. Before
+the first command the reference is ``robot.q_home``.
 
 Pacing: with ``realtime_factor`` f > 0, a 1-period timer runs as many ticks as the wall clock
 (monotonic) asks for, ``floor(f * elapsed / timestep)`` in all; a backlog above
@@ -60,7 +67,7 @@ REALTIME_FACTOR = 1.0
 REALTIME_FACTOR_MAX = 100.0
 #: TCP pose published every this many ticks (10 ticks of 1 ms = 100 Hz).
 TCP_POSE_DECIMATION = 10
-#: Hold-position fallback: zero qd_ref, qdd_ref after this long without a command [s]
+#: The last command is continued at its velocity this long, then held with zero velocity [s]
 #: (50 IK periods of 1 ms: the IK node is clearly gone).
 COMMAND_TIMEOUT = 0.05
 #: Largest backlog [ticks] caught up at once; a longer stall is dropped, not replayed.
@@ -130,7 +137,7 @@ class SimNode(Node):
             'tcp_pose_decimation', TCP_POSE_DECIMATION,
             _descriptor('publish the TCP pose every N ticks', _I, 1, 1000)).value
         self._timeout = self.declare_parameter('command_timeout', COMMAND_TIMEOUT, _descriptor(
-            'zero qd_ref/qdd_ref after this long without command [s], 0 = never', _D, 0.0,
+            'continue the last command this long, then hold [s]; 0 = hold it as it is', _D, 0.0,
             10.0)).value
         self.frame_id = self.declare_parameter('frame_id', FRAME_ID, _descriptor(
             'frame of the TCP pose', _S, read_only=True)).value
@@ -150,6 +157,8 @@ class SimNode(Node):
         self.qdd_ref = np.zeros(self.n)
         self._stage = (np.zeros(self.n), np.zeros(self.n), np.zeros(self.n))
         self._zero = np.zeros(self.n)
+        self._q_cont = np.zeros(self.n)         # the command continued at its velocity
+        self._q_min, self._q_max = robot.q_min, robot.q_max
         self.commands_received = 0
         self.ticks = 0
         self.failed = False
@@ -236,6 +245,7 @@ class SimNode(Node):
         np.copyto(self.qdd_ref, self._stage[2])
         self.commands_received += 1
         self._last_command_tick = self.ticks
+        np.copyto(self._q_cont, self.q_ref)
 
     def _stage_command(self, msg: JointTrajectoryPoint) -> bool:
         """Fast path: copy a well-formed command into the staging arrays; False otherwise.
@@ -262,16 +272,27 @@ class SimNode(Node):
             return False
         return (self.ticks - self._last_command_tick) * self.dt > self._timeout
 
+    def _reference(self):
+        """(q, qd, qdd) of this tick: the last command, continued at its velocity (module doc)."""
+        if self._last_command_tick is None:
+            return self.q_ref, self.qd_ref, self.qdd_ref
+        age = self.ticks - self._last_command_tick
+        if age == 0 or self._timeout <= 0.0:       # no timeout: the command is held as it is
+            return self.q_ref, self.qd_ref, self.qdd_ref
+        if not self._stale():
+            np.multiply(self.qd_ref, age * self.dt, out=self._q_cont)
+            self._q_cont += self.q_ref
+            np.clip(self._q_cont, self._q_min, self._q_max, out=self._q_cont)
+            return self._q_cont, self.qd_ref, self._zero
+        return self._q_cont, self._zero, self._zero     # held where the continuation ended
+
     def step(self) -> bool:
-        """One tick: plant step with the held reference, publications. False after a failure."""
+        """One tick: plant step with this tick's reference, publications. False after a failure."""
         if self.failed:
             return False
-        if self._stale():
-            qd_ref, qdd_ref = self._zero, self._zero
-        else:
-            qd_ref, qdd_ref = self.qd_ref, self.qdd_ref
+        q_ref, qd_ref, qdd_ref = self._reference()
         try:
-            self.plant.step(self.q_ref, qd_ref, qdd_ref)
+            self.plant.step(q_ref, qd_ref, qdd_ref)
         except PredictiveIKError as exc:
             self.failed = True
             self.get_logger().error(f'simulation stopped: {exc}')
