@@ -1,7 +1,7 @@
 """``sim_node`` (node ``mujoco_sim``): the MuJoCo robot under its P-PI loop, stepped at 1 kHz.
 
 Each tick (``sim.timestep``, 1 ms) steps :class:`predictive_ik.sim.MujocoPlant` once with the
-held joint reference and publishes:
+joint reference of the last command (continued over missed ones, below) and publishes:
 
 * ``joint_states`` (sensor_msgs/JointState, every tick): measured q [rad], qd [rad/s] and the
   applied torque [N m] as effort, joints in URDF order;
