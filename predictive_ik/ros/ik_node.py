@@ -709,7 +709,8 @@ class IKNode(Node):
                 self._resume = None
                 self._set_state(STOPPING, 'measured state drifted from the reference', 'warn')
 
-        if self.state == TRACKING and not ctl.stop_requested:
+        if self.state == TRACKING and not ctl.stop_requested \
+                and ctl.cmd.sigma < self._main.duration:       # not while settling at the end
             self._watch_stall()
 
         state = self.state
