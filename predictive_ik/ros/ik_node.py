@@ -106,7 +106,9 @@ POSITION_SLACK = 1e-3
 #: overshoots the commanded speed: a P-PI step overshoots by 13.5 % by design (sim.controller),
 #: and 10.4 % was measured on the sim in the real-time benchmark (planar_2 at 1.634 rad/s for
 #: qd_max 1.48), for 16 ms; rejecting those states as bad input nearly stopped the robot on
-#: stale joint states (state_timeout 20 ms). A speed beyond 1.5 qd_max is not believed.
+#: stale joint states (state_timeout 20 ms). A sim that held a late command's position made
+#: such overshoots larger (sim_node now continues it). A speed beyond 1.5 qd_max is not
+#: believed.
 VELOCITY_SLACK = 0.5
 #: Below this s the timing law counts as stalled [-] (see the stall_warning_time parameter).
 STALL_SCALING = 0.05
