@@ -100,37 +100,48 @@ def path_pose_count(raw: bytes) -> Optional[int]:
         return None
 
 
+def _layout(raw: bytes):
+    """Return (header frame_id, iterator of (stamp offset, frame_id bytes, position offset)).
+
+    The iterator walks the poses and raises ValueError (or struct.error) at the first one that
+    is not plain little-endian CDR, as does this call for the header.
+    """
+    if raw[:2] != CDR_LE:
+        raise ValueError('not plain little-endian CDR')
+    frame_id, o = _string(raw, HEADER + 8)
+    o = _align(o, 4)
+    count = _U32.unpack_from(raw, o)[0]
+    if count * (8 + 4 + 1 + POSE_BYTES) > len(raw):    # cheap bound before the walk
+        raise ValueError(f'{count} poses cannot fit in {len(raw)} bytes')
+    return frame_id, _pose_offsets(raw, o + 4, count)
+
+
+def _pose_offsets(raw: bytes, o: int, count: int):
+    for _ in range(count):
+        o = _align(o, 4)
+        length = _U32.unpack_from(raw, o + 8)[0]
+        end = o + 12 + length
+        if length == 0 or end > len(raw) or raw[end - 1] != 0:
+            raise ValueError(f'bad CDR string at byte {o + 8}')
+        position = _align(end, 8)
+        if position + POSE_BYTES > len(raw):
+            raise ValueError(f'pose at byte {o} is cut off')
+        yield o, raw[o + 12:end - 1], position
+        o = position + POSE_BYTES
+
+
 def path_from_cdr(raw: bytes) -> Optional[PathView]:
     """Return a :class:`PathView` of serialized nav_msgs/Path bytes, or None (see module doc)."""
     try:
-        if raw[:2] != CDR_LE:
-            return None
-        sec, nsec = _STAMP.unpack_from(raw, HEADER)
-        frame_id, o = _string(raw, HEADER + 8)
-        header = _Header(sec, nsec, frame_id)
-        o = _align(o, 4)
-        count = _U32.unpack_from(raw, o)[0]
-        o += 4
-        if count * (8 + 4 + 1 + POSE_BYTES) > len(raw):    # cheap bound before the loop
-            return None
+        frame_id, poses_at = _layout(raw)
+        header = _Header(*_STAMP.unpack_from(raw, HEADER), frame_id)
         poses = []
         last_frame, last_text = None, ''
-        for _ in range(count):
-            o = _align(o, 4)
-            sec, nsec = _STAMP.unpack_from(raw, o)
-            length = _U32.unpack_from(raw, o + 8)[0]
-            end = o + 12 + length
-            if length == 0 or raw[end - 1] != 0:
-                return None
-            frame = raw[o + 12:end - 1]
+        for stamp_at, frame, position_at in poses_at:
             if frame != last_frame:                         # one str for a repeated frame
                 last_frame, last_text = frame, frame.decode('utf-8')
-            o = _align(end, 8)
-            x, y, z = _POINT.unpack_from(raw, o)
-            if o + POSE_BYTES > len(raw):
-                return None
-            o += POSE_BYTES
-            poses.append(PoseStampedView(_Header(sec, nsec, last_text), _Pose(_Point(x, y, z))))
+            poses.append(PoseStampedView(_Header(*_STAMP.unpack_from(raw, stamp_at), last_text),
+                                         _Pose(_Point(*_POINT.unpack_from(raw, position_at)))))
         return PathView(header, poses)
     except (struct.error, ValueError, UnicodeDecodeError):
         return None
@@ -143,19 +154,8 @@ def stamp_offsets(raw: bytes) -> Optional[List[int]]:
     ms in rclpy): write ``sec, nanosec`` (``<iI``) at each offset. None when not plain LE CDR.
     """
     try:
-        if raw[:2] != CDR_LE:
-            return None
-        offsets = [HEADER]
-        _, o = _string(raw, HEADER + 8)
-        o = _align(o, 4)
-        count = _U32.unpack_from(raw, o)[0]
-        o += 4
-        for _ in range(count):
-            o = _align(o, 4)
-            offsets.append(o)
-            _, end = _string(raw, o + 8)
-            o = _align(end, 8) + POSE_BYTES
-        return offsets if o <= len(raw) else None
+        _, poses_at = _layout(raw)
+        return [HEADER] + [stamp_at for stamp_at, _, _ in poses_at]
     except (struct.error, ValueError, UnicodeDecodeError):
         return None
 
