@@ -515,17 +515,18 @@ def main(argv=None) -> int:
     print(f'on time: interval <= {LATE_FACTOR:g} T = {LATE_FACTOR * PERIOD * 1e3:g} ms '
           f'(goal >= {ON_TIME_GOAL} %)')
     cmd_st = interval_stats(cmd)
+    ticks_sorted, js_sorted = np.sort(tick_stamp), np.sort(js_stamp)
+    tick_st = interval_stats(ticks_sorted)
     print_intervals('joint_command arrivals (probe)', cmd_st)
     if tick_stamp.size:
-        print_intervals('IK tick stamps (source)', interval_stats(np.sort(tick_stamp)))
+        print_intervals('IK tick stamps (source)', tick_st)
     print_intervals('joint_states arrivals (probe)', interval_stats(js))
-    print_intervals('joint_states stamps (sim)', interval_stats(np.sort(js_stamp)))
+    print_intervals('joint_states stamps (sim)', interval_stats(js_sorted))
     if tick_stamp.size:
         print("late IK tick intervals that overlap a gap of the sim's stamps (both CPUs "
               'silent: a machine stall): {} of {}'.format(
-                  shared_gaps(np.sort(tick_stamp), np.sort(js_stamp), LATE_FACTOR * PERIOD
-                              * NS_PER_S),
-                  interval_stats(np.sort(tick_stamp)).get('late', 0)))
+                  shared_gaps(ticks_sorted, js_sorted, LATE_FACTOR * PERIOD * NS_PER_S),
+                  tick_st.get('late', 0)))
     print('steal time over the window [ms] (hypervisor): ' + ', '.join(
         f'{c} {1e3 * (steal1[c] - steal0.get(c, 0.0)):.0f}' for c in sorted(steal1)))
     print_latency('latency (a) arrival order', latency_arrival_order(js, cmd))
@@ -578,11 +579,11 @@ def main(argv=None) -> int:
         else:
             print(f'no tick trace in {trace_file}')
     # the goal is the node's: its ticks by their own stamps; the probe's arrivals add the
-    # probe's queueing behind sim_node on their shared CPU (printed above)
-    judged, st = (('IK ticks by their stamps', interval_stats(np.sort(tick_stamp)))
+    # transport and the probe's own scheduling (printed above)
+    judged, st = (('IK ticks by their stamps', tick_st)
                   if tick_stamp.size else ('commands at the probe', cmd_st))
     verdict = st.get('on_time', 0.0) >= ON_TIME_GOAL
-    print(f'goal on time >= {ON_TIME_GOAL} % ({judged}: {st.get("on_time", 0.0):.3f} %): '
+    print(f'goal on time >= {ON_TIME_GOAL} % ({judged}: {st.get("on_time", 0.0):.4f} %): '
           f'{"met" if verdict else "NOT met"}')
     return code
 
