@@ -447,8 +447,8 @@ def main(argv=None) -> int:
             executor.spin_once(timeout_sec=0.01)
         return pred()
 
-    # the Path is serialised once; a resend writes fresh stamps into the bytes (rclpy would
-    # take tens of ms to serialise 829 poses in the probe's thread, delaying its arrivals)
+    # the Path is serialised once; a resend writes fresh stamps into the bytes: 0.9 ms, where
+    # building and serialising the 829-pose message took 19 + 8 ms in the probe's thread
     raw_path = serialize_message(path_message(sampled))
     stamp_at = stamp_offsets(raw_path)
     pose_ns = np.concatenate([[0], sampled.t_ns]).astype(np.int64)

@@ -150,8 +150,9 @@ def path_from_cdr(raw: bytes) -> Optional[PathView]:
 def stamp_offsets(raw: bytes) -> Optional[List[int]]:
     """Byte offsets of the stamps (header first, then each pose's) of a serialized Path.
 
-    For re-sending one Path with new stamps without serialising it again (829 poses: tens of
-    ms in rclpy): write ``sec, nanosec`` (``<iI``) at each offset. None when not plain LE CDR.
+    For re-sending one Path with new stamps without building and serialising it again (X1,
+    829 poses: 19 + 8 ms in rclpy; restamp 0.9 ms): write ``sec, nanosec`` (``<iI``) at each
+    offset. None when not plain LE CDR.
     """
     try:
         _, poses_at = _layout(raw)
