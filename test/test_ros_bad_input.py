@@ -18,12 +18,11 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
 
+from conftest import (assert_commands_safe, circle_points, command_arrays, EchoPlant, HOME_TCP,
+                      ik_node, KIN, path_msg, path_publisher, ROBOT)
 from predictive_ik.ros.conversions import arrays_to_joint_state
 from predictive_ik.ros.runner import qos_profile
 from ros_harness import RosEnv
-from test_ros_ik_node_support import (assert_commands_safe, circle_points, command_arrays,
-                                      EchoPlant, HOME_TCP, ik_node, KIN, path_msg,
-                                      path_publisher, ROBOT)
 
 TIMEOUT = 20.0      # [s] bound of a wait (never reached by a passing test)
 #: state_timeout of the nodes whose test is not about stale states [s]: the single test

@@ -13,12 +13,11 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 from trajectory_msgs.msg import JointTrajectory
 
+from conftest import (assert_commands_safe, circle_points, command_arrays, EchoPlant, HOME,
+                      HOME_TCP, ik_node, KIN, path_msg, path_publisher, ROBOT, status_dict)
 from predictive_ik.ros.conversions import JointStateMapper
 from predictive_ik.ros.sim_node import SimNode
 from ros_harness import RosEnv
-from test_ros_ik_node_support import (assert_commands_safe, circle_points, command_arrays,
-                                      EchoPlant, HOME, HOME_TCP, ik_node, KIN, path_msg,
-                                      path_publisher, ROBOT, status_dict)
 
 TIMEOUT = 30.0          # [s] bound of a wait (never reached by a passing test)
 #: Real-time factor of the sim in the closed-loop test (the IK step costs about 1-2 ms here).

@@ -18,8 +18,7 @@ from trajectory_msgs.msg import JointTrajectoryPoint
 from predictive_ik.demo import (DEMO_DRIFT_TOLERANCE, DEMO_STATE_TIMEOUT, executable,
                                 NodeProcess, ros_environment)
 from predictive_ik.errors import InputError
-from predictive_ik.ros.runner import (EXECUTORS, make_executor, parse_cpus, qos_profile,
-                                      set_rt_priority)
+from predictive_ik.ros.runner import EXECUTORS, make_executor, parse_cpus, set_rt_priority
 from predictive_ik.ros.send_path import path_message, resolve_path, sample_path
 from ros_harness import RosEnv
 
@@ -100,8 +99,8 @@ def test_nodes_under_the_events_executor(tmp_path):
             assert not refused.results[0].successful
 
             geometric, t_tot = resolve_path('X1', None, 2.0)
-            path_pub = client.create_publisher(Path, 'predictive_ik/path',
-                                               qos_profile(1, transient_local=True))
+            path_pub = client.create_publisher(Path, 'predictive_ik/path', 10)
+            assert env.spin_until(lambda: path_pub.get_subscription_count() > 0, CALL_TIMEOUT)
             path_pub.publish(path_message(sample_path(geometric, t_tot), stamp_ns=0))
             assert env.spin_until(lambda: _state(statuses) in ('approach', 'tracking'),
                                   START_TIMEOUT), procs[1].text()

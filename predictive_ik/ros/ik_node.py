@@ -4,8 +4,9 @@ Topics (relative, remappable):
 
 * subscribes ``joint_states`` (sensor_msgs/JointState; joints matched by name, extra ones
   ignored) and ``predictive_ik/path`` (nav_msgs/Path in frame ``frame_id``, RELIABLE +
-  TRANSIENT_LOCAL like ``send_path``; the positions are the geometric path, the stamps relative
-  to the first pose the nominal time, T_tot = last - first, orientations ignored);
+  VOLATILE, depth 10: a default-QoS publisher matches, and so does a latched one; the
+  positions are the geometric path, the stamps relative to the first pose the nominal time,
+  T_tot = last - first, orientations ignored);
 * publishes every tick ``predictive_ik/joint_command`` (trajectory_msgs/JointTrajectoryPoint:
   q, qd, qdd of the next tick [rad, rad/s, rad/s^2], ``time_from_start`` = sigma [s]),
   ``predictive_ik/scaling`` (std_msgs/Float64, s in [0, 1]), optionally
@@ -150,7 +151,7 @@ MAX_INSTANTS = 15
 #: Queue depths [messages].
 COMMAND_DEPTH = 10
 STATE_DEPTH = 5
-PATH_DEPTH = 1
+PATH_DEPTH = 10
 STATUS_DEPTH = 10
 FRAME_ID = 'world'
 
@@ -390,8 +391,7 @@ class IKNode(Node):
                                                    qos_profile(STATE_DEPTH), raw=True)
         self._path_sub = self.create_subscription(
             Path, PATH, self._traced(tt.PATH, self._on_path),
-            qos_profile(PATH_DEPTH, transient_local=True),
-            raw=True)
+            qos_profile(PATH_DEPTH), raw=True)    # RELIABLE, VOLATILE: any default publisher
         self._stop_srv = self.create_service(Trigger, '~/stop',
                                              self._traced(tt.SERVICE, self._on_stop))
         self._cancel_srv = self.create_service(Trigger, '~/cancel',

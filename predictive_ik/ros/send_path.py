@@ -5,9 +5,15 @@ of nominal time between consecutive poses (the union of both grids). Pose i is s
 ``t0 + sigma_i`` where ``t0`` is the publication time and ``sigma_i`` solves
 ``eta(sigma_i) = ell_i / L`` for the timing law (27) of duration T_tot, so the first pose has
 the stamp of the Path header and ``stamp_last - stamp_first = T_tot`` exactly (stamps are whole
-nanoseconds, strictly increasing). Orientations are identity (3-D position task). The message
-goes on ``predictive_ik/path`` (relative: remappable) with TRANSIENT_LOCAL durability, so an IK
-node started later still receives it while ``send_path`` runs.
+nanoseconds, strictly increasing). Orientations are identity (3-D position task).
+
+Delivery to a late joiner: the message goes on ``predictive_ik/path`` (relative: remappable),
+RELIABLE + TRANSIENT_LOCAL, published once at start and again whenever the number of matched
+subscriptions grows (checked every ``MATCH_POLL`` s). The IK node subscribes VOLATILE (so that
+default-QoS publishers match it), and a volatile subscription gets no history from a latched
+publisher: the re-publication on match is what reaches an IK node started after
+``send_path``. Transient-local subscribers (a recorder) also get the kept message. The IK node
+ignores a Path identical to one it has already run, so a second copy is harmless.
 """
 import argparse
 import math
@@ -35,6 +41,8 @@ NEWTON_STEPS = 4
 INVERSION_SAMPLES = 4097
 #: Latched Path: one message kept for late subscribers.
 PATH_DEPTH = 1
+#: Period of the matched-subscription check [s].
+MATCH_POLL = 0.05
 FRAME_ID = 'world'
 
 
@@ -99,7 +107,10 @@ def path_message(sampled: SampledPath, frame_id: str = FRAME_ID, stamp_ns: int =
 
 
 class SendPathNode(Node):
-    """Publishes one latched Path at construction; ``done`` after ``linger`` [s] (0 = never)."""
+    """Publishes one latched Path, again on each new match; ``done`` after ``linger`` [s].
+
+    ``linger`` 0 keeps running until shut down. ``publications`` counts the messages sent.
+    """
 
     def __init__(self, sampled: SampledPath, frame_id: str = FRAME_ID, linger: float = 0.0,
                  **node_kwargs):
@@ -108,11 +119,26 @@ class SendPathNode(Node):
         self.publisher = self.create_publisher(
             Path, PATH, qos_profile(PATH_DEPTH, transient_local=True))
         self.message = path_message(sampled, frame_id, self.get_clock().now().nanoseconds)
+        self.publications = 0
+        self._t_tot = sampled.t_tot
+        self._matched = self.publisher.get_subscription_count()
+        self._publish()
+        self._match_timer = self.create_timer(MATCH_POLL, self._on_match_poll)
+        self._timer = (self.create_timer(linger, self._finish) if linger > 0.0 else None)
+
+    def _publish(self) -> None:
         self.publisher.publish(self.message)
+        self.publications += 1
         self.get_logger().info(
             f'published {len(self.message.poses)} poses on {self.publisher.topic_name}, '
-            f'T_tot = {sampled.t_tot} s')
-        self._timer = (self.create_timer(linger, self._finish) if linger > 0.0 else None)
+            f'T_tot = {self._t_tot} s, '
+            f'{self._matched} subscription(s) matched')
+
+    def _on_match_poll(self) -> None:
+        count = self.publisher.get_subscription_count()
+        grew, self._matched = count > self._matched, count
+        if grew:
+            self._publish()
 
     def _finish(self) -> None:
         self.done = True
