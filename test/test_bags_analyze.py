@@ -143,9 +143,10 @@ def test_synthetic_bag_known_offset(tmp_path, synthetic):
     e, ez, ks = _expected(synthetic)
     assert m['path_source'].startswith('/syn/predictive_ik/path')
     assert m['t_tot'] == pytest.approx(T_TOT, abs=1e-9)
-    assert m['e_max'] == pytest.approx(e.max(), abs=1e-7)
-    assert m['e_max'] == pytest.approx(E0, rel=1e-3)
-    assert m['e_mean'] == pytest.approx(e.mean(), abs=1e-7)
+    assert m['e_max_paper'] == pytest.approx(e.max(), abs=1e-7)
+    assert m['e_max_paper'] == pytest.approx(E0, rel=1e-3)
+    assert m['e_mean_paper'] == pytest.approx(e.mean(), abs=1e-7)
+    assert m['e_max'] >= m['e_max_paper']            # the whole segment holds the motion
     assert m['s_mean'] == pytest.approx(S, abs=1e-12)
     assert m['z_elb_mean'] == pytest.approx(ez.mean(), abs=1e-9)
     assert m['motion_ticks'] == ks.size

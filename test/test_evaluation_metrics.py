@@ -3,10 +3,13 @@ import numpy as np
 import pytest
 
 from predictive_ik.errors import InputError
-from predictive_ik.evaluation.metrics import (compute_metrics, LIMIT_TOL, limit_violation_ticks,
-                                              METRIC_KEYS, motion_window)
+from predictive_ik.evaluation.metrics import (acceleration_jumps, chatter_metrics,
+                                              compute_metrics, LIMIT_TOL, limit_violation_ticks,
+                                              METRIC_KEYS, motion_window, rest_tick,
+                                              REST_VELOCITY)
 from predictive_ik.evaluation.paper import paper_table1, paper_table2, paper_table3
-from predictive_ik.evaluation.tables import aggregate, cell, table1, table2, tables_markdown
+from predictive_ik.evaluation.tables import (aggregate, cell, table1, table2, tables_markdown,
+                                             whole_run_table)
 from predictive_ik.paths import path_x1, path_x2
 
 N = 9
@@ -55,7 +58,7 @@ def test_sine_offset_along_its_normal_plane():
 
 
 def test_motion_window_uses_sigma_below_t_tot():
-    """s_mean, z_elb_mean, e over sigma < T_tot only; after that the values are different."""
+    """s_mean, z_elb_mean, e_*_paper over sigma < T_tot only; e_max, e_mean over the whole run."""
     path = path_x1()
     k = 1000
     t_tot = 2.0
@@ -68,14 +71,80 @@ def test_motion_window_uses_sigma_below_t_tot():
     m = compute_metrics(log, path, t_tot, LOWER, UPPER, T)
     assert m['s_mean'] == pytest.approx(0.4, abs=1e-12)
     assert m['z_elb_mean'] == pytest.approx(1.6, abs=1e-12)
-    assert m['e_max'] == pytest.approx(1e-3, abs=1e-9)
+    assert m['e_max_paper'] == pytest.approx(1e-3, abs=1e-9)
+    assert m['e_mean_paper'] == pytest.approx(1e-3, abs=1e-9)
+    # after sigma passed T_tot the TCP is 1.5 (R + 1 mm) from the centre: 0.1265 m off
+    assert m['e_max'] == pytest.approx(0.5 * 0.251 + 1e-3, abs=1e-9)
+    assert m['e_mean'] == pytest.approx(0.5 * (1e-3 + 0.5 * 0.251 + 1e-3), abs=1e-9)
     assert m['duration'] == pytest.approx(0.5)
     assert m['completed'] is True
+    # qd = 0 throughout: at rest on the first tick with sigma >= T_tot (k = 500, t = 0.501 s)
+    assert m['finished'] is True and m['t_finish'] == pytest.approx(0.501)
     # an unfinished run: the whole log is the motion
     log['sigma'] = log['sigma'] * 0.25
     m = compute_metrics(log, path, t_tot, LOWER, UPPER, T)
     assert m['completed'] is False and m['duration'] == pytest.approx(1.0)
     assert m['s_mean'] == pytest.approx(0.7, abs=1e-12)
+    assert m['finished'] is False and m['t_finish'] is None
+
+
+def test_rest_is_the_first_still_tick_after_t_tot():
+    k, t_tot = 1000, 2.0
+    log = _log(k, t_tot, _circle_offset(path_x1(), k, 0.0))
+    log['qd'][:700, 3] = 0.2                       # still moving until tick 699
+    log['qd'][700:800, 5] = 0.5 * REST_VELOCITY    # below the threshold: at rest
+    log['qd'][850, 0] = 2.0 * REST_VELOCITY        # a later twitch does not matter
+    assert rest_tick(log['sigma'], log['qd'], t_tot) == 700
+    log['qd'][:, 8] = -REST_VELOCITY               # |qd| = threshold is not rest
+    assert rest_tick(log['sigma'], log['qd'], t_tot) is None
+    m = compute_metrics(log, path_x1(), t_tot, LOWER, UPPER, T)
+    assert m['finished'] is False and m['completed'] is True
+
+
+def test_chatter_share_and_jerk_on_known_signals():
+    """Period-3 self-motion on one joint: a known share of ticks above 6 rad/s^2 jumps."""
+    k = 300
+    qdd = np.zeros((k, N))
+    qdd[:, 0] = 3.0                                # tick 0: jump 3 from rest, then constant
+    qdd[100:160, 4] = np.tile([11.0, -10.0, 0.5], 20)   # jumps 11, 21, 10.5, 10.5, ...
+    qdd[160, 4] = 0.5                              # stays: no jump at 160 (0.5 -> 0.5)
+    qdd[161:, 4] = 0.0                             # jump 0.5 at 161
+    c = chatter_metrics(qdd, LOWER[2], UPPER[2], T)
+    # ticks 100..159 all jump by > 6 (11, 21, 10.5, 10.5, ...); none elsewhere
+    assert c['chatter_ticks'] == 60
+    assert c['chatter'] == pytest.approx(60 / k)
+    assert c['qdd_jump_max'] == pytest.approx(21.0)
+    da = np.zeros((k, N))
+    da[0, 0] = 3.0
+    da[100:160, 4] = [11.0] + [-21.0, 10.5, 10.5] * 19 + [-21.0, 10.5]
+    da[161, 4] = -0.5
+    np.testing.assert_allclose(acceleration_jumps(qdd), da, atol=1e-12)
+    assert c['jerk_rms'] == pytest.approx(np.sqrt(np.sum(da ** 2) / (k * N)) / T)
+    # the threshold is half of the 12 rad/s^2 bound: 6.0 is not chatter, 6.01 is
+    step = np.zeros((4, N))
+    step[2:, 1] = 6.0
+    assert chatter_metrics(step, LOWER[2], UPPER[2], T)['chatter_ticks'] == 0
+    step[2:, 1] = 6.01
+    assert chatter_metrics(step, LOWER[2], UPPER[2], T)['chatter_ticks'] == 1
+    # per joint: a joint with a 2 rad/s^2 bound chatters above 1 rad/s^2
+    lo, hi = LOWER[2].copy(), UPPER[2].copy()
+    lo[1], hi[1] = -2.0, 2.0
+    step[2:, 1] = 1.5
+    assert chatter_metrics(step, lo, hi, T)['chatter_ticks'] == 1
+
+
+def test_chatter_is_taken_until_rest():
+    """Jumps after rest are outside the motion; the share's denominator is the motion."""
+    k, t_tot = 1000, 2.0
+    log = _log(k, t_tot, _circle_offset(path_x1(), k, 0.0))
+    log['qd'][:600, 2] = 0.1                         # at rest from tick 600
+    log['qdd'][10:20:2, 2] = 8.0                     # 5 pulses: ticks 10..19 all jump by 8
+    log['qdd'][900:910:2, 2] = 8.0                   # after rest: not counted
+    m = compute_metrics(log, path_x1(), t_tot, LOWER, UPPER, T)
+    assert m['finished'] is True and m['t_finish'] == pytest.approx(0.601)
+    assert m['chatter_ticks'] == 10
+    assert m['chatter'] == pytest.approx(10 / 601)
+    assert m['jerk_rms'] == pytest.approx(np.sqrt(10 * 64.0 / (601 * N)) / T)
 
 
 def test_solve_time_statistics_and_deadline_misses():
@@ -116,9 +185,12 @@ def test_bad_input_is_rejected():
                         UPPER, T)
 
 
-def _record(path, t, method, seed, e_max, plant='ideal'):
+def _record(path, t, method, seed, e_max, plant='ideal', chatter=0.01):
     return {'path': path, 't_tot': t, 'method': method, 'seed': seed, 'plant': plant,
-            'e_max': e_max, 'e_mean': e_max / 10, 's_mean': 0.5, 'z_elb_mean': 1.6,
+            'e_max': 2 * e_max, 'e_mean': e_max / 5, 'e_max_paper': e_max,
+            'e_mean_paper': e_max / 10, 's_mean': 0.5, 'z_elb_mean': 1.6,
+            'chatter': chatter, 'chatter_ticks': int(1000 * chatter), 'qdd_jump_max': 7.0,
+            'jerk_rms': 300.0, 'finished': seed != 2, 't_finish': 1.2,
             't_solve_mean': 2e-4, 't_solve_p99': 5e-4, 't_solve_max': 1e-3,
             'deadline_misses': 1, 'limit_violations': 0, 'solver_failures': 0,
             'duration': 1.0, 'completed': True, 'ticks': 1000, 'file': 'x.npz'}
@@ -138,7 +210,8 @@ def test_aggregate_means_over_seeds_and_table_cells():
             _record('X1', 2.0, 'predictive-p3', 2, 1e-3)]
     agg = aggregate(recs)
     a = agg[('X1', 2.0, 'local', 'ideal')]
-    assert a['n'] == 2 and a['e_max'] == pytest.approx(2e-2) and a['deadline_misses'] == 2
+    assert a['n'] == 2 and a['e_max_paper'] == pytest.approx(2e-2) and a['deadline_misses'] == 2
+    assert a['e_max'] == pytest.approx(4e-2) and a['e_max_worst'] == pytest.approx(6e-2)
     md = table1(agg, ['X1'], {'X1': [2.0]}, ('local', 'predictive-p3'))
     row = [ln for ln in md.splitlines() if ln.startswith('| 2 |')][0]
     assert cell(2e-2, 1.67e-2) == '2.00e-02 (1.67e-02)'
@@ -146,6 +219,10 @@ def test_aggregate_means_over_seeds_and_table_cells():
     assert '1.00e-03 (2.59e-04)' in row          # e_max p = 3
     assert '0.500 (0.964)' in row                # s_mean p = 3
     assert '20 (64.5)' in row                    # ratio local / p3: 2e-2/1e-3, 1.67e-2/2.59e-4
+    wr = whole_run_table(agg, ['X1'], {'X1': [2.0]}, ('local', 'predictive-p3'))
+    row = [ln for ln in wr.splitlines() if ln.startswith('| X1 | 2 | Local |')][0]
+    # seed 2 did not finish; whole-run e_max mean 4e-2, worst 6e-2; chatter 1 %
+    assert '| 1/2 | 4.00e-02 | 6.00e-02 |' in row and '| 1.00 | 1.00 |' in row
     md2 = table2(aggregate([_record('X2', 0.8, 'local', 0, 0.1, 'mujoco')]))
     row2 = [ln for ln in md2.splitlines() if ln.startswith('| 2d |')][0]
     assert '1.00e-01 (1.53e-01)' in row2 and 'n/a (5.31e-03)' in row2
@@ -161,6 +238,7 @@ def test_tables_markdown_sections():
         assert title in md
     assert 'SolverError: boom' in md
     assert '| 0.5 | n/a (1.17e-01)' in md
+    assert 'Whole run' in md and '| X1 | 2 | p = 3 | ideal | 1/1 |' in md
 
 
 def test_ik_overrides_are_parsed_and_validated():

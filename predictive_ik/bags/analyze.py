@@ -17,8 +17,10 @@ timeline of the measured joint states of that segment (each state paired with th
 command received before it, both as stamped by the recorder on receipt):
 
 * ``e_k`` = distance of the TCP of the measured q (forward kinematics) to the path [m]
-  (``e_max``, ``e_mean``); the same from the sim's TCP pose (100 Hz) as a cross-check
-  (``e_max_tcp_pose``, ``e_mean_tcp_pose``);
+  (``e_max``, ``e_mean`` over the whole segment, ``e_max_paper``, ``e_mean_paper`` over the
+  motion); the same from the sim's TCP pose (100 Hz) over the motion as a cross-check
+  (``e_max_tcp_pose``, ``e_mean_tcp_pose``); ``chatter``, ``jerk_rms`` and ``finished`` as
+  defined in :mod:`predictive_ik.evaluation.metrics`, from the commanded accelerations;
 * ``s_mean``, ``z_elb_mean`` (elbow height of the measured q [m]), ``duration`` [s];
 * time: the joint states' and TCP poses' header stamps (the sim's clock). Commands and the
   scaling carry no stamp: they are paired with the states by the recorder's receive times,
@@ -70,9 +72,11 @@ SIGMA_TOL = 1e-9
 DPI = 90
 PATH_SAMPLES = 2000
 #: Metrics printed by the table, with their units.
-TABLE_ROWS = (('e_max', 'm'), ('e_mean', 'm'), ('e_max_tcp_pose', 'm'),
-              ('e_mean_tcp_pose', 'm'), ('s_mean', '-'), ('z_elb_mean', 'm'),
-              ('duration', 's'), ('completed', ''), ('t_tot', 's'), ('limit_violations', ''),
+TABLE_ROWS = (('e_max', 'm'), ('e_mean', 'm'), ('e_max_paper', 'm'), ('e_mean_paper', 'm'),
+              ('e_max_tcp_pose', 'm'), ('e_mean_tcp_pose', 'm'), ('s_mean', '-'),
+              ('z_elb_mean', 'm'), ('chatter', '-'), ('jerk_rms', 'rad/s^3'),
+              ('duration', 's'), ('completed', ''), ('finished', ''), ('t_tot', 's'),
+              ('limit_violations', ''),
               ('command_limit_violations', ''), ('q_meas_violations', ''),
               ('qd_meas_violations', ''), ('t_solve_mean', 's'), ('t_solve_p99', 's'),
               ('t_solve_max', 's'), ('deadline_misses', ''), ('ticks', ''),

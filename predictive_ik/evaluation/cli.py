@@ -22,8 +22,9 @@ import yaml
 
 from predictive_ik.config import IKConfig
 from predictive_ik.errors import PredictiveIKError
-from predictive_ik.evaluation.experiment import (CLIK_FEEDBACK, DEFAULT_METHODS,
-                                                 DEFAULT_SETTLE, ENDS, expand_specs,
+from predictive_ik.evaluation.experiment import (CLIK_FEEDBACK, DEFAULT_END,
+                                                 DEFAULT_METHODS, DEFAULT_SETTLE, ENDS,
+                                                 expand_specs,
                                                  FORMULATIONS, load_eval_path_file, METHODS,
                                                  PathCase, PLANTS, RunSpec)
 from predictive_ik.evaluation.paper import TABLE2_CASES, TABLE2_METHODS
@@ -58,7 +59,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help='cut every run at S simulated seconds (default 12 T_tot + 1)')
     p.add_argument('--settle', type=float, default=DEFAULT_SETTLE, metavar='S',
                    help='time simulated after the end of the task [s]')
-    p.add_argument('--end', choices=ENDS, default='task',
+    p.add_argument('--end', choices=ENDS, default=DEFAULT_END,
                    help="end a run when sigma reaches T_tot ('task') or when the controller "
                         "is at rest ('done')")
     p.add_argument('--clik-feedback', choices=CLIK_FEEDBACK, default='reference',
@@ -128,9 +129,9 @@ def _summary(records: Sequence[dict], wall: float) -> str:
     ok = [r for r in records if not r.get('error')]
     viol = sum(int(r['limit_violations']) for r in ok)
     fails = sum(int(r['solver_failures']) for r in ok)
-    unfinished = sum(not r.get('completed', True) for r in ok)
+    unfinished = sum(not r.get('finished', False) for r in ok)
     return (f'predictive-ik-eval: {len(records)} runs ({len(records) - len(ok)} errors, '
-            f'{unfinished} not finished by t_max) in {wall:.1f} s wall; '
+            f'{unfinished} not finished (at rest after T_tot)) in {wall:.1f} s wall; '
             f'limit violations {viol} ticks, solver failures {fails}')
 
 

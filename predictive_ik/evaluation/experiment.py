@@ -9,10 +9,12 @@ Every run starts at rest in the static-IK (elbow-up) configuration of the path's
   cmd.qdd)``); the executed TCP and elbow are the plant's. The CLIK term (19) uses the
   reference TCP (``clik_feedback='reference'``) or the plant's (``'measured'``).
 
-A run ends ``settle`` seconds after the nominal time has reached T_tot (the task is then
-finished: x(sigma) is at the path's end with zero velocity), or at ``t_max``. With
-``end='done'`` it waits instead for the controller's ``done`` (at rest), which the
-secondary-task null-space motion can delay for a long time.
+A run ends ``settle`` seconds after the controller's ``done`` (``end='done'``, the default):
+the nominal time has reached T_tot and the reference is at rest, so that the whole-run metrics
+(``predictive_ik.evaluation.metrics``) see the whole motion, the settling on the end point and
+any null-space motion after the task included; or at ``t_max``. With ``end='task'`` it ends
+``settle`` seconds after the nominal time has reached T_tot, at rest or not (the run then
+counts as finished only if it came to rest within that time).
 """
 from dataclasses import dataclass, replace
 import os
@@ -46,6 +48,8 @@ FORMULATIONS = ('hierarchical', 'weighted')
 PLANTS = ('ideal', 'mujoco')
 CLIK_FEEDBACK = ('reference', 'measured')
 ENDS = ('task', 'done')
+#: Default end of a run: at rest after the task (module doc).
+DEFAULT_END = 'done'
 #: Time simulated after the nominal time reached T_tot [s].
 DEFAULT_SETTLE = 0.2
 
@@ -109,7 +113,8 @@ class RunSpec:
         t_max: longest simulated time [s] (None: ``default_t_max(t_tot)``).
         settle: time simulated after the end of the task [s].
         clik_feedback: 'reference' or 'measured' (mujoco only).
-        end: 'task' (nominal time reached T_tot) or 'done' (controller at rest).
+        end: 'done' (the task's nominal time reached T_tot and the reference at rest) or
+            'task' (nominal time reached T_tot).
         config_file: package config file (None: the packaged one).
         ik_overrides: ((field, value), ...) applied to the ik config of every method.
     """
@@ -124,7 +129,7 @@ class RunSpec:
     t_max: Optional[float] = None
     settle: float = DEFAULT_SETTLE
     clik_feedback: str = 'reference'
-    end: str = 'task'
+    end: str = DEFAULT_END
     config_file: Optional[str] = None
     ik_overrides: tuple = ()
 
@@ -153,8 +158,9 @@ class RunSpec:
 
     @property
     def run_id(self) -> str:
-        """File-name-safe id, e.g. ``X1_T2_predictive-p3_s0_ideal``."""
-        return f'{self.path_name}_T{self.t_tot:g}_{self.method}_s{self.seed}_{self.plant}'
+        """File-name-safe id, e.g. ``X1_T2_predictive-p3_s0_ideal`` (+ ``_<formulation>``)."""
+        rid = f'{self.path_name}_T{self.t_tot:g}_{self.method}_s{self.seed}_{self.plant}'
+        return rid if self.formulation is None else f'{rid}_{self.formulation}'
 
 
 @dataclass

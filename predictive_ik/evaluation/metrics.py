@@ -1,14 +1,32 @@
-"""Run metrics of Tables I-III (paper, Section IV) from the per-tick log of one run.
+"""Run metrics of Tables I-III (paper, Section IV) and of the whole motion, from one run's log.
 
-Definitions (all in SI units):
+Definitions (all in SI units; row k of the log is the state after tick k):
 
 * path error ``e_k = min_l |x_tcp,k - p(l)|`` [m]: distance of the *executed* TCP (the ideal
   plant's reference, or the MuJoCo plant's measured TCP) to the closest point of the geometric
   path (``predictive_ik.paths.distance_to_path``), not to the desired point x(sigma_k);
-* the *motion window* is the ticks whose nominal time is still running, ``sigma_k < T_tot``
-  (sigma as logged after tick k). ``e_max = max e_k``, ``e_mean = mean e_k``,
-  ``s_mean = mean s_k`` and ``z_elb_mean = mean z_elb,k`` are taken over it;
-  ``duration`` is the time [s] of its last tick (= the scaled duration of the task);
+* *rest*: the first tick k_rest with ``sigma_k >= T_tot`` and ``max_j |qd_j,k| <
+  REST_VELOCITY`` (the reference at rest after the task, the controller's ``done``); the run is
+  ``finished`` when there is such a tick, ``t_finish`` is its time [s] (None otherwise);
+* the *whole run* is every logged tick, from the start of the path until rest and the settle
+  time after it (the run loop ends there; an unfinished run: until ``t_max``).
+  ``e_max = max e_k`` and ``e_mean = mean e_k`` are taken over it: this is what the user sees;
+* the *paper's window* (Table I) is the ticks whose nominal time is still running,
+  ``sigma_k < T_tot``: ``e_max_paper``, ``e_mean_paper``, ``s_mean = mean s_k`` and
+  ``z_elb_mean = mean z_elb,k`` are taken over it; ``duration`` is the time [s] of its last
+  tick (= the scaled duration of the task);
+* applied acceleration ``a_k = qdd_k`` [rad/s^2], the logged reference acceleration: the
+  applied move u_1 at r = 2, the integrated acceleration at r = 3; before tick 0 the robot is
+  at rest, ``a_-1 = 0``. Its one-tick jump is ``da_k = a_k - a_(k-1)``, taken over the
+  *motion*: ticks 0..k_rest (all ticks of an unfinished run), so that the settle time after
+  rest does not dilute the figures;
+* ``chatter``: the share [-] of the motion's ticks on which some joint jumps by more than half
+  its range, ``|da_k,j| > CHATTER_FRACTION (qdd_max,j - qdd_min,j) / 2``: with the paper's
+  symmetric bound |qdd| <= 12 rad/s^2 the range taken is the bound's magnitude 12 rad/s^2, so
+  the threshold is 6 rad/s^2 (issue 13's figure); ``chatter_ticks`` is their number and
+  ``qdd_jump_max = max |da_k,j|`` [rad/s^2] the largest jump;
+* ``jerk_rms = sqrt(mean_(k,j) (da_k,j / T)^2)`` [rad/s^3] over the motion's ticks and all
+  joints (finite-difference jerk of the applied acceleration);
 * ``t_solve_mean / p99 / max`` [s]: the controller's step time (``cmd.solve_time``) over all
   logged ticks; ``deadline_misses``: ticks whose step took longer than the period T;
 * ``limit_violations``: ticks on which any |q|, |qd|, |qdd| of the reference exceeds its bound
@@ -26,14 +44,20 @@ LIMIT_TOL = 1e-6
 #: Percentile of the solve time reported besides mean and max [%].
 SOLVE_PERCENTILE = 99.0
 
+#: Reference velocity below which the robot is at rest [rad/s] (the controller's ``done``).
+REST_VELOCITY = 1e-4
+#: Chatter threshold as a fraction of half the acceleration range (module doc) [-].
+CHATTER_FRACTION = 0.5
+
 #: Keys of the metrics dict, in the order of results.json.
-METRIC_KEYS = ('e_max', 'e_mean', 's_mean', 'z_elb_mean', 't_solve_mean', 't_solve_p99',
-               't_solve_max', 'deadline_misses', 'limit_violations', 'solver_failures',
-               'duration', 'completed', 'ticks')
+METRIC_KEYS = ('e_max', 'e_mean', 'e_max_paper', 'e_mean_paper', 's_mean', 'z_elb_mean',
+               'chatter', 'chatter_ticks', 'qdd_jump_max', 'jerk_rms', 't_solve_mean',
+               't_solve_p99', 't_solve_max', 'deadline_misses', 'limit_violations',
+               'solver_failures', 'duration', 'completed', 'finished', 't_finish', 'ticks')
 
 
 def motion_window(sigma: np.ndarray, t_tot: float) -> np.ndarray:
-    """Boolean mask of the ticks of the motion, ``sigma_k < T_tot`` (see the module doc).
+    """Boolean mask of the paper's window, the ticks with ``sigma_k < T_tot`` (module doc).
 
     Args:
         sigma: (K,) nominal time after each tick [s].
@@ -73,6 +97,56 @@ def limit_violation_ticks(log: Mapping[str, np.ndarray], lower: np.ndarray, uppe
     return bad
 
 
+def rest_tick(sigma: np.ndarray, qd: np.ndarray, t_tot: float) -> Optional[int]:
+    """Return k_rest, the first tick with sigma_k >= T_tot and max_j |qd_k,j| < REST_VELOCITY.
+
+    Args:
+        sigma: (K,) nominal time after each tick [s].
+        qd: (K, n) reference joint velocity after each tick [rad/s].
+        t_tot: nominal duration T_tot [s].
+
+    Returns:
+        The tick index, or None when the run never came to rest after the task.
+    """
+    sigma = np.asarray(sigma, dtype=float)
+    qd = np.asarray(qd, dtype=float).reshape(sigma.size, -1)
+    at_rest = (sigma >= t_tot) & (np.max(np.abs(qd), axis=1, initial=0.0) < REST_VELOCITY)
+    hits = np.flatnonzero(at_rest)
+    return int(hits[0]) if hits.size else None
+
+
+def acceleration_jumps(qdd: np.ndarray) -> np.ndarray:
+    """(K, n) one-tick jumps da_k = a_k - a_(k-1) of the applied acceleration, a_-1 = 0 (rest).
+
+    Args:
+        qdd: (K, n) applied acceleration after each tick [rad/s^2].
+    """
+    qdd = np.asarray(qdd, dtype=float)
+    return np.diff(qdd, axis=0, prepend=np.zeros((1,) + qdd.shape[1:]))
+
+
+def chatter_metrics(qdd: np.ndarray, qdd_lower: np.ndarray, qdd_upper: np.ndarray,
+                    period: float) -> dict:
+    """Chatter share, chatter ticks, largest jump and RMS jerk of ticks ``qdd`` (module doc).
+
+    Args:
+        qdd: (K, n) applied acceleration of the ticks to measure [rad/s^2], K >= 1.
+        qdd_lower, qdd_upper: (n,) acceleration bounds [rad/s^2].
+        period: control period T [s].
+    """
+    da = acceleration_jumps(qdd)
+    if da.shape[0] == 0:
+        raise InputError('chatter needs at least one tick, got 0')
+    span = np.asarray(qdd_upper, dtype=float) - np.asarray(qdd_lower, dtype=float)
+    threshold = CHATTER_FRACTION * 0.5 * span
+    jumps = np.abs(da)
+    chatter = np.any(jumps > threshold, axis=1)
+    return {'chatter': float(np.mean(chatter)),
+            'chatter_ticks': int(np.count_nonzero(chatter)),
+            'qdd_jump_max': float(np.max(jumps)) if jumps.size else 0.0,
+            'jerk_rms': float(np.sqrt(np.mean(np.square(da / period)))) if da.size else 0.0}
+
+
 def compute_metrics(log: Mapping[str, np.ndarray], path, t_tot: float, lower: np.ndarray,
                     upper: np.ndarray, period: float, tau_max: Optional[np.ndarray] = None,
                     solver_failures: int = 0) -> dict:
@@ -84,24 +158,36 @@ def compute_metrics(log: Mapping[str, np.ndarray], path, t_tot: float, lower: np
         path: the geometric path (a ``GeometricPath``) the TCP should stay on.
         t_tot: nominal duration T_tot [s].
         lower, upper: (>= 3, n) joint bounds (q, qd, qdd).
-        period: control period T [s] (the deadline of one step).
+        period: control period T [s] (the deadline of one step, the jerk's time step).
         tau_max: (n,) torque limits [N m] (simulated plant only).
         solver_failures: the controller's failure count (``ctl.stats.failures``).
     """
     if not t_tot > 0.0:
         raise InputError(f't_tot must be > 0 [s], got {t_tot!r}')
+    if not period > 0.0:
+        raise InputError(f'period must be > 0 [s], got {period!r}')
     sigma = np.asarray(log['sigma'], dtype=float)
     if sigma.size == 0:
         raise InputError('log must hold at least one tick, got 0')
     win = motion_window(sigma, t_tot)
-    e = distance_to_path(path, np.asarray(log['tcp'], dtype=float)[win])
+    e = distance_to_path(path, np.asarray(log['tcp'], dtype=float))
+    e_paper = e[win]
     st = np.asarray(log['solve_time'], dtype=float)
     t = np.asarray(log['t'], dtype=float)
-    return {
+    k_rest = rest_tick(sigma, log['qd'], t_tot)
+    motion = slice(0, sigma.size if k_rest is None else k_rest + 1)
+    lower, upper = np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
+    out = {
         'e_max': float(np.max(e)),
         'e_mean': float(np.mean(e)),
+        'e_max_paper': float(np.max(e_paper)),
+        'e_mean_paper': float(np.mean(e_paper)),
         's_mean': float(np.mean(np.asarray(log['s'], dtype=float)[win])),
         'z_elb_mean': float(np.mean(np.asarray(log['elbow_z'], dtype=float)[win])),
+    }
+    out.update(chatter_metrics(np.asarray(log['qdd'], dtype=float)[motion], lower[2], upper[2],
+                               period))
+    out.update({
         't_solve_mean': float(np.mean(st)),
         't_solve_p99': float(np.percentile(st, SOLVE_PERCENTILE)),
         't_solve_max': float(np.max(st)),
@@ -111,5 +197,8 @@ def compute_metrics(log: Mapping[str, np.ndarray], path, t_tot: float, lower: np
         'solver_failures': int(solver_failures),
         'duration': float(t[np.flatnonzero(win)[-1]]),
         'completed': bool(sigma[-1] >= t_tot),
+        'finished': k_rest is not None,
+        't_finish': None if k_rest is None else float(t[k_rest]),
         'ticks': int(sigma.size),
-    }
+    })
+    return out

@@ -70,10 +70,10 @@ class Progress:
 
 
 def write_results(records: Sequence[dict], out_dir) -> Path:
-    """``out_dir/results.json``, sorted by path, T_tot, method, seed, plant."""
+    """``out_dir/results.json``, sorted by path, T_tot, method, seed, plant, formulation."""
     out = Path(out_dir) / 'results.json'
     rows = sorted(records, key=lambda r: (r['path'], r['t_tot'], r['method'], r['seed'],
-                                          r['plant']))
+                                          r['plant'], r.get('formulation') or ''))
     tmp = out.with_suffix('.json.tmp')
     tmp.write_text(json.dumps(rows, indent=1))
     os.replace(tmp, out)

@@ -1,8 +1,11 @@
-"""Tables I-III in the paper's layout; every cell reads "ours (paper)".
+"""Tables I-III in the paper's layout ("ours (paper)"), and the whole-run table.
 
 Ours are means over the seeds of the same (path, T_tot, method, plant). Table I and III use the
-ideal-plant runs, Table II the MuJoCo runs of the nominal paths (seed 0) of Fig. 2a-d. The
-ratio columns give e_max(local) / e_max(predictive), computed from the means.
+ideal-plant runs, Table II the MuJoCo runs of the nominal paths (seed 0) of Fig. 2a-d; their
+path errors are the paper's window (sigma < T_tot, ``e_max_paper``), as the paper's. The
+ratio columns give e_max(local) / e_max(predictive), computed from the means. The whole-run
+table gives what the user sees until rest: the finish, e_max / e_mean over the whole run, the
+chatter share and the RMS jerk (``predictive_ik.evaluation.metrics``).
 """
 import math
 from typing import Dict, Iterable, List, Optional, Sequence, Tuple
@@ -16,12 +19,17 @@ NA = 'n/a'
 TABLE1_METHODS = ('local', 'predictive-p3', 'predictive-p5')
 _SHORT = {'local': 'Local', 'predictive-p3': 'p = 3', 'predictive-p5': 'p = 5',
           'predictive-p3-r3': 'p = 3, r = 3'}
-_METRICS1 = (('e_max', 'e_max [m]'), ('e_mean', 'e_mean [m]'), ('s_mean', 's_mean'),
+_METRICS1 = (('e_max_paper', 'e_max (sigma < T_tot) [m]'),
+             ('e_mean_paper', 'e_mean (sigma < T_tot) [m]'), ('s_mean', 's_mean'),
              ('z_elb_mean', 'z_elb,mean [m]'))
-_METRICS2 = (('e_max', 'e_max [m]'), ('e_mean', 'e_mean [m]'), ('s_mean', 's_mean'))
-_AVERAGED = ('e_max', 'e_mean', 's_mean', 'z_elb_mean', 't_solve_mean', 't_solve_p99',
-             't_solve_max', 'duration')
-_SUMMED = ('deadline_misses', 'limit_violations', 'solver_failures', 'ticks')
+_METRICS2 = (('e_max_paper', 'e_max (sigma < T_tot) [m]'),
+             ('e_mean_paper', 'e_mean (sigma < T_tot) [m]'), ('s_mean', 's_mean'))
+_AVERAGED = ('e_max', 'e_mean', 'e_max_paper', 'e_mean_paper', 's_mean', 'z_elb_mean',
+             'chatter', 'qdd_jump_max', 'jerk_rms', 't_solve_mean', 't_solve_p99',
+             't_solve_max', 'duration', 't_finish')
+_SUMMED = ('deadline_misses', 'limit_violations', 'solver_failures', 'ticks', 'chatter_ticks')
+#: Largest over the seeds, besides the mean.
+_MAXIMA = ('e_max', 'chatter')
 
 Key = Tuple[str, float, str, str]
 
@@ -47,19 +55,35 @@ def aggregate(records: Iterable[dict]) -> Dict[Key, dict]:
                'seeds': sorted(int(r['seed']) for r in rs)}
         if rs:
             for m in _AVERAGED:
-                agg[m] = float(np.mean([r[m] for r in rs]))
+                agg[m] = _mean([r.get(m) for r in rs])
             for m in _SUMMED:
-                agg[m] = int(sum(int(r[m]) for r in rs))
+                agg[m] = int(sum(int(r.get(m) or 0) for r in rs))
+            for m in _MAXIMA:
+                vals = [r[m] for r in rs if r.get(m) is not None]
+                agg[f'{m}_worst'] = float(max(vals)) if vals else None
             agg['t_solve_max_all'] = float(max(r['t_solve_max'] for r in rs))
             agg['completed'] = int(sum(bool(r.get('completed', True)) for r in rs))
+            agg['finished'] = int(sum(bool(r.get('finished', False)) for r in rs))
         out[key] = agg
     return out
+
+
+def _mean(values) -> Optional[float]:
+    """Mean of the values that are not None (records of older versions lack some keys)."""
+    vals = [float(v) for v in values if v is not None]
+    return float(np.mean(vals)) if vals else None
+
+
+def _paper_key(metric: str) -> str:
+    """Our metric name -> the paper table's column (the paper's window has no suffix)."""
+    return metric[:-len('_paper')] if metric.endswith('_paper') else metric
 
 
 def fmt(value: Optional[float], kind: str = 'e') -> str:
     """Format a number as in the paper.
 
-    Kinds: 'e' -> 1.23e-02, 's' -> 0.964, 'z' -> 1.59, 't' -> 1.2e-04.
+    Kinds: 'e' -> 1.23e-02, 's' -> 0.964, 'z' -> 1.59, 't' -> 1.2e-04, 'r' -> 3 digits,
+    'p' -> 12.34 (percent).
     """
     if value is None or (isinstance(value, float) and not math.isfinite(value)):
         return NA
@@ -71,6 +95,8 @@ def fmt(value: Optional[float], kind: str = 'e') -> str:
         return f'{value:.2f}'
     if kind == 'r':
         return f'{value:.3g}'
+    if kind == 'p':
+        return f'{value:.2f}'
     return f'{value:.2e}'
 
 
@@ -119,11 +145,12 @@ def table1(agg: Dict[Key, dict], paths: Sequence[str], t_tots: Dict[str, Sequenc
                 for m in methods:
                     ours = _get(agg, (path, t, m, plant), metric)
                     pap = paper_table1(path, t, m)
-                    cells.append(cell(ours, None if pap is None else pap[metric], _kind(metric)))
+                    cells.append(cell(ours, None if pap is None else pap[_paper_key(metric)],
+                                      _kind(metric)))
             if 'local' in methods:
                 for m in preds:
-                    ours = _ratio(_get(agg, (path, t, 'local', plant), 'e_max'),
-                                  _get(agg, (path, t, m, plant), 'e_max'))
+                    ours = _ratio(_get(agg, (path, t, 'local', plant), 'e_max_paper'),
+                                  _get(agg, (path, t, m, plant), 'e_max_paper'))
                     pl, pm = paper_table1(path, t, 'local'), paper_table1(path, t, m)
                     pap = None if pl is None or pm is None else _ratio(pl['e_max'], pm['e_max'])
                     cells.append(cell(ours, pap, 'r'))
@@ -146,10 +173,11 @@ def table2(agg: Dict[Key, dict], plant: str = 'mujoco', methods=TABLE2_METHODS) 
             for m in methods:
                 pap = paper_table2(label, m)
                 cells.append(cell(_get(agg, (path, t, m, plant), metric),
-                                  None if pap is None else pap[metric], _kind(metric)))
+                                  None if pap is None else pap[_paper_key(metric)],
+                                  _kind(metric)))
         pl, pp = paper_table2(label, 'local'), paper_table2(label, 'predictive-p3')
-        cells.append(cell(_ratio(_get(agg, (path, t, 'local', plant), 'e_max'),
-                                 _get(agg, (path, t, 'predictive-p3', plant), 'e_max')),
+        cells.append(cell(_ratio(_get(agg, (path, t, 'local', plant), 'e_max_paper'),
+                                 _get(agg, (path, t, 'predictive-p3', plant), 'e_max_paper')),
                           None if pl is None or pp is None else _ratio(pl['e_max'], pp['e_max']),
                           'r'))
         cells.append('/'.join(str(agg.get((path, t, m, plant), {}).get('limit_violations', NA))
@@ -189,8 +217,16 @@ TABLE1_NOTE = (
     'Ideal plant (the joints follow the IK reference). Means over the seeds of each case '
     '(seed 0 = nominal path, k >= 1 = random perturbation k). e = distance of the executed TCP '
     'to the closest point of the geometric path; e_max, e_mean, s_mean, z_elb,mean over the '
-    'ticks with nominal time sigma < T_tot. Our robot geometry (planar arm) comes from the '
-    'project notes, not from the paper, so the numbers are not expected to match.')
+    'ticks with nominal time sigma < T_tot, as the paper (the whole run is in the whole-run '
+    'table). Our robot geometry (planar arm) comes from the project notes, not from the '
+    'paper, so the numbers are not expected to match.')
+WHOLE_RUN_NOTE = (
+    'The whole run, from the start of the path until rest (sigma >= T_tot and |qd| < 1e-4 '
+    'rad/s) and the settle time after it. finished = runs that came to rest after the task / '
+    'runs; e_max, e_mean over the whole run (mean over seeds; worst = largest seed); chatter = '
+    "share of the ticks until rest on which some joint's applied acceleration jumps by more "
+    'than half its range (6 rad/s^2) in one tick; jerk = RMS over joints and ticks of the '
+    'one-tick difference of the applied acceleration / T; t_finish = time of rest [s].')
 TABLE2_NOTE = (
     'MuJoCo plant with the P-PI torque loop (outer / inner bandwidth 4 / 11 Hz), nominal paths; '
     'e includes the tracking error of the controlled robot (measured TCP). The paper used '
@@ -213,6 +249,8 @@ def tables_markdown(records: Sequence[dict], paths: Sequence[str],
     if 'ideal' in plants:
         out += ['## Table I: local vs predictive method', '', TABLE1_NOTE, '',
                 table1(agg, paths, t_tots, t1_methods), '']
+    out += ['## Whole run: finish, path error until rest, chatter, jerk', '', WHOLE_RUN_NOTE, '',
+            whole_run_table(agg, paths, t_tots, methods), '']
     if 'mujoco' in plants:
         out += ['## Table II: closed-loop simulation, Fig. 2 cases', '', TABLE2_NOTE, '',
                 table2(agg), '']
@@ -229,6 +267,34 @@ def tables_markdown(records: Sequence[dict], paths: Sequence[str],
                                          f"seed {r['seed']} {r['plant']}: {r['error']}"
                                          for r in bad] + ['']
     return '\n'.join(out)
+
+
+def whole_run_table(agg: Dict[Key, dict], paths: Sequence[str],
+                    t_tots: Dict[str, Sequence[float]], methods: Sequence[str]) -> str:
+    """One row per path, T_tot, method and plant that ran: the whole-run metrics."""
+    head = ['path', 'T_tot [s]', 'method', 'plant', 'finished', 'e_max [m]', 'e_max worst [m]',
+            'e_mean [m]', 'e_max (sigma < T_tot) [m]', 'chatter [%]', 'chatter worst [%]',
+            'jerk RMS [rad/s^3]', 'largest jump [rad/s^2]', 't_finish [s]', 'limit violations',
+            'solver failures']
+    lines = [_row(head), _row(['---'] * len(head))]
+    plants = sorted({key[3] for key in agg})
+    for path in paths:
+        for t in t_tots[path]:
+            for m in methods:
+                for plant in plants:
+                    a = agg.get((path, t, m, plant))
+                    if a is None or a.get('n', 0) == 0:
+                        continue
+                    pct = [None if a.get(k) is None else 100.0 * a[k]
+                           for k in ('chatter', 'chatter_worst')]
+                    lines.append(_row([
+                        path, f'{t:g}', _SHORT.get(m, m), plant, f"{a['finished']}/{a['n']}",
+                        fmt(a.get('e_max')), fmt(a.get('e_max_worst')), fmt(a.get('e_mean')),
+                        fmt(a.get('e_max_paper')), fmt(pct[0], 'p'), fmt(pct[1], 'p'),
+                        fmt(a.get('jerk_rms'), 'r'), fmt(a.get('qdd_jump_max'), 'r'),
+                        fmt(a.get('t_finish'), 'r'), str(a['limit_violations']),
+                        str(a['solver_failures'])]))
+    return '\n'.join(lines)
 
 
 def _extra_methods(agg: Dict[Key, dict], records: Sequence[dict]) -> str:
