@@ -85,6 +85,20 @@ def test_mujoco_run_tracks_within_limits():
     assert not np.allclose(fb.log['q'], log['q'])   # the CLIK saw the measured TCP
 
 
+def test_mujoco_run_rows_are_one_instant():
+    """Row k of a MuJoCo run: tcp[k] and elbow_z[k] are FK(q_meas[k]) (issue 13: was k - 1)."""
+    from predictive_ik.robot.kinematics import default_kinematics
+    res = run(RunSpec('X1', 0.5, 'local', 0, 'mujoco', t_max=0.1))
+    log = res.log
+    kin = default_kinematics(load_config())
+    fk = np.array([kin.tcp(q) for q in log['q_meas']])
+    elbow = np.array([kin.elbow(q)[2] for q in log['q_meas']])
+    assert np.max(np.abs(log['tcp'] - fk)) < 1e-9
+    assert np.max(np.abs(log['elbow_z'] - elbow)) < 1e-9
+    # the robot moves enough in a tick for a one-row offset to be seen
+    assert np.max(np.abs(log['tcp'][1:] - fk[:-1])) > 1e-5
+
+
 def _check_results(out, n_runs):
     records = json.loads((out / 'results.json').read_text())
     assert len(records) == n_runs

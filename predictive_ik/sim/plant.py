@@ -318,8 +318,9 @@ class MujocoPlant:
         """One control period: torque from the P-PI law at the measured state, one ``mj_step``.
 
         The references are those of the current instant :attr:`time` (the instant of the
-        measured :attr:`q`, :attr:`qd`); after the call the state and :attr:`time` are one
-        ``timestep`` later and :attr:`tau` holds the torque applied over that period.
+        measured :attr:`q`, :attr:`qd`); after the call the state, the site positions
+        (:meth:`tcp_position`, :meth:`elbow_position`) and :attr:`time` are one ``timestep``
+        later and :attr:`tau` holds the torque applied over that period.
 
         Args:
             q_ref: reference position [rad], (n,).
@@ -342,6 +343,10 @@ class MujocoPlant:
             np.divide(tau, self._gear, out=self._ctrl)
             np.put(self._data_ctrl, self._act, self._ctrl)
         mujoco.mj_step(self.model, self.data)
+        # mj_step leaves the positions of bodies and sites at the state *before* its
+        # integration: recompute them, so that tcp_position() and elbow_position() are those of
+        # the new state, the same instant as q and qd (one row of a run log = one instant)
+        mujoco.mj_kinematics(self.model, self.data)
         self._measure()
 
 
