@@ -131,24 +131,28 @@ def test_x1_fast_path_scales_and_keeps_the_path(kin, q_x1):
     assert e_pred < e_local / 3.0
 
 
-def test_tie_release_ends_the_crawl_on_fast_x1(kin, q_x1):
-    """Weighted form, nominal preview, X1 at 1 s: the tie release ends the crawl.
+@pytest.mark.parametrize('formulation', ['weighted', 'hierarchical'])
+def test_fast_x1_finishes_with_smooth_moves(kin, q_x1, formulation):
+    """X1 at 1 s, nominal preview: no crawl, and the applied acceleration never jumps.
 
-    With the u_1 - u_2 tie at full weight s crawls (s_mean 0.043 measured, not done in 13 s);
-    released below s = 0.25 the path is done within 10 s.
+    Before the rate bound replaced the u_1 - u_2 tie, the weighted form crawled here
+    (s_mean 0.043, not done in 13 s) and the hierarchical one chattered (jumps > 6 rad/s^2).
+    Every one-tick change of the applied move is within qddd_max T, except on the ticks that
+    had to release the bound (counted in stats.rate_releases) or brake.
     """
     path, t_tot = path_x1(), 1.0
-    runs = {}
-    for release in (0.0, 0.25):
-        cfg = CFG.with_ik(formulation='weighted', preview='nominal', tie_release=release)
-        ctl = make_controller(kin, cfg.robot, cfg.ik, cfg.solver)
-        log = run_closed_loop(ctl, Trajectory(path, t_tot), q_x1, t_max=10.0)
-        assert_within_limits(log, cfg.robot)
-        runs[release] = (ctl.done, log.s[motion(log, t_tot)].mean(),
-                         distance_to_path(path, log.tcp).max())
-    assert not runs[0.0][0] and runs[0.0][1] < 0.08, runs
-    assert runs[0.25][0] and runs[0.25][1] > 0.1, runs
-    assert runs[0.25][2] < 5e-4, runs
+    cfg = CFG.with_ik(formulation=formulation)
+    ctl = make_controller(kin, cfg.robot, cfg.ik, cfg.solver)
+    log = run_closed_loop(ctl, Trajectory(path, t_tot), q_x1, t_max=10.0)
+    assert_within_limits(log, cfg.robot)
+    assert ctl.done
+    assert log.s[motion(log, t_tot)].mean() > 0.1
+    assert distance_to_path(path, log.tcp).max() < 2e-3
+    jump = np.abs(np.diff(log.qdd, axis=0)).max(axis=1)
+    step = cfg.ik.period * cfg.robot.qddd_max.max()
+    over = np.count_nonzero(jump > step + 1e-9)
+    assert over <= ctl.stats.rate_releases + ctl.stats.brakes, (over, ctl.stats)
+    assert np.mean(jump > 0.5 * cfg.robot.qdd_max.max()) <= 0.005
 
 
 def test_slow_path_runs_unscaled(kin, q_x1):

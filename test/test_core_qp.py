@@ -125,22 +125,21 @@ def test_update_path_equals_fresh_build(hierarchical):
     np.testing.assert_array_equal(warm.R, fresh.R)
 
 
-def test_tie_scale_weighs_the_tie_rows_of_w4():
-    """set_tie_scale(a): P = R' W R with the n rows of u_1 - u_2 weighted a w4 (brute force)."""
-    rng = np.random.default_rng(11)
+def test_move_rate_box_bounds_the_first_move_only():
+    """set_move_rate: u_1 in [u_prev -+ delta] within (22); release gives the bounds back."""
     qp = make_qp()
-    qp.update(*tick_data(rng, qp))
-    qp.set_weights(WEIGHTS)
-    for a in (0.3, 1e-4, 1.0, 0.0):
-        qp.set_tie_scale(a)
-        qp.weighted_cost()
-        w = np.concatenate([np.full(rows.stop - rows.start, WEIGHTS[name])
-                            for name, rows in qp.level_rows.items()])
-        tie = qp.level_rows['smoothing'].start
-        w[tie:tie + qp.n] *= a
-        np.testing.assert_allclose(qp.data.P, qp.R.T @ (w[:, None] * qp.R), rtol=1e-12,
-                                   atol=1e-9)
-        np.testing.assert_allclose(qp.data.q, -qp.R.T @ (w * qp.b), rtol=1e-12, atol=1e-9)
+    n, lo, hi = qp.n, qp.data.l.copy(), qp.data.u.copy()
+    u_prev = np.linspace(-11.0, 11.0, n)
+    delta = np.full(n, 4.0)
+    qp.set_move_rate(u_prev, delta)
+    np.testing.assert_allclose(qp.data.l[:n], np.maximum(u_prev - 4.0, lo[:n]))
+    np.testing.assert_allclose(qp.data.u[:n], np.minimum(u_prev + 4.0, hi[:n]))
+    np.testing.assert_array_equal(qp.data.l[n:], lo[n:])
+    np.testing.assert_array_equal(qp.data.u[n:], hi[n:])
+    assert qp.data.u[n - 1] == hi[n - 1] and qp.data.l[0] == lo[0]     # clipped at +-12
+    qp.release_move_rate()
+    np.testing.assert_array_equal(qp.data.l, lo)
+    np.testing.assert_array_equal(qp.data.u, hi)
 
 
 @pytest.mark.parametrize('backend', [OsqpBackend, DaqpBackend])

@@ -38,6 +38,9 @@ WARM_UP_SEGMENT = np.array([0.0, 0.0, 1e-3])
 WARM_UP_DURATION = 0.1
 #: Smallest rate used by the scaled preview, so that the preview never collapses onto sigma0.
 PREVIEW_MIN_S = 0.05
+#: r = 2: bound the applied move's change, |u_1 - u_prev| <= qddd_max T (robot.qddd_max, the
+#: jerk bound): without it u_1, which acts for one period only, jumped between its bounds.
+MOVE_RATE = True
 #: Diagonal added to the singular Hessians of the earlier levels of (20) for DAQP; it picks one
 #: of the level's minimisers, whose residual the later levels then keep within the tolerance.
 LEVEL_REGULARISATION = 1e-9
@@ -65,6 +68,7 @@ class Stats:
 
     ticks: int = 0
     failures: int = 0
+    rate_releases: int = 0
     brakes: int = 0
     statuses: dict = field(default_factory=dict)
 
@@ -130,9 +134,6 @@ class PredictiveIK:
         self._sig_all = np.zeros(p + 1)
         self._inv_length = 1.0
         self._scaled_preview = ik.preview == 'scaled'
-        # the weighted form with the nominal preview releases the u_1 - u_2 tie at low s
-        self._tie_release = ik.tie_release if not (self.hierarchical or self._scaled_preview) \
-            else 0.0
         self._ec = np.zeros(self.m)
         self._Jm = kin.J[1:p + 1, :self.m, :]      # views: the kinematics writes them in place
         self._Jez = kin.Je[1:p + 1, 2, :]
@@ -140,6 +141,9 @@ class PredictiveIK:
         self._u = np.zeros(n)
         self._z_next = np.zeros((n, r))
         self._u_lo, self._u_hi = self.limits.lower[r], self.limits.upper[r]
+        #: r = 2: the applied acceleration moves by at most qddd_max T a tick (MOVE_RATE)
+        self.move_rate = MOVE_RATE and r == 2
+        self._delta_u = self.T * self.limits.upper[3]
         # the limit test of the next state (kernels.advance): max(C z - h) <= LIMIT_SLACK
         self._C_safe, self._h = self._safety_rows()
         self.trajectory = None
@@ -351,22 +355,28 @@ class PredictiveIK:
         self._task_terms(measured_tcp)
         qp = self.qp
         qp.update(self.z, self._Jm, self._v, self._ec, self._Jez, self._elbow_rate)
-        s_cap = self.s_cap
-        if self.hierarchical:
-            ok = self._solve_hierarchical(s_cap)
-        else:
-            qp.set_scaling_cap(s_cap)
-            if self._tie_release > 0.0:
-                qp.set_tie_scale(min(1.0, (self.cmd.s / self._tie_release) ** 2))
-            qp.weighted_cost()
-            res = self.backend.solve(self.x, update_a=False)
-            ok = res.ok
-            self.cmd.status = res.status
+        if self.move_rate:
+            qp.set_move_rate(self._u, self._delta_u)
+        ok = self._solve_qp()
+        if not ok and self.move_rate:      # the rate bound made it infeasible: full bounds
+            self.stats.rate_releases += 1
+            qp.release_move_rate()
+            ok = self._solve_qp()
         if ok:
             self._plan_prev[:] = self.plan
             self.plan[:] = self.x[:qp.nu].reshape(self.horizon.c, self.n)
         self.stats.statuses[self.cmd.status] = self.stats.statuses.get(self.cmd.status, 0) + 1
         return ok
+
+    def _solve_qp(self) -> bool:
+        qp, s_cap = self.qp, self.s_cap
+        if self.hierarchical:
+            return self._solve_hierarchical(s_cap)
+        qp.set_scaling_cap(s_cap)
+        qp.weighted_cost()
+        res = self.backend.solve(self.x, update_a=False)
+        self.cmd.status = res.status
+        return res.ok
 
     def _solve_hierarchical(self, s_cap: float) -> bool:
         qp, tol = self.qp, self.cfg.hierarchy_tolerance

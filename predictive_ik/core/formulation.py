@@ -4,8 +4,9 @@ Cost terms are least-squares residuals ``A_k x - b_k`` (paper's w_k):
     w1 (18)-(19): J_i qd(tau_i) - (x'(sigma0 + tau_i) + K e_c) s_i,  qd(tau) = L1 z0 + F1 u
     w2 (20):      s - 1
     w3 (20):      E u - g   (elbow height, joint range or minimum norm, Section III-C)
-    w4:           the move-determining level (see ``smoothing_rows``)
-Constraints: input bounds, s in [0, 1], (22) at every instant and derivative d < r, and the
+    w4:           the last, definite level (see ``smoothing_rows``)
+Constraints: input bounds (the first move also within qddd_max T of the last applied one,
+``set_move_rate``), s in [0, 1], (22) at every instant and derivative d < r, and the
 linearised viability (26). Their matrices are constant (kron of scalar horizon matrices with I_n,
 constant viability slopes), so only their bounds change from tick to tick; the hierarchical form
 (20) appends lock rows ``A_j x in A_j x_j* +- tol`` for the earlier levels.
@@ -23,7 +24,7 @@ from predictive_ik.core.horizon import Horizon
 from predictive_ik.core.limits import JointLimits
 from predictive_ik.core.qp import QPData
 
-#: Weights of the joint-velocity and min-norm parts of w4 relative to the u_1 - u_2 tie.
+#: Weights of the joint-velocity and min-norm parts of w4.
 VELOCITY_SHARE = 1.0
 MIN_NORM_SHARE = 1e-4
 #: Bounds of (22) and (26) are tightened by this much [SI], so that a solution within the solver's
@@ -143,6 +144,9 @@ class PredictiveQP:
         self.data.u[:self.nu] = np.tile(limits.upper[r], c)
         self.data.l[self.nu:self.nv] = 0.0
         self.data.u[self.nu:self.nv] = 1.0
+        # the first move's box, views for set_move_rate (r-th derivative bounds of (22))
+        self._u1_lo, self._u1_hi = self.data.l[:n], self.data.u[:n]
+        self._in_lo, self._in_hi = limits.lower[r].copy(), limits.upper[r].copy()
         s0 = self._row_d[0]
         self._l_d = self.data.l[s0:s0 + r * p * n].reshape(r, p, n)
         self._u_d = self.data.u[s0:s0 + r * p * n].reshape(r, p, n)
@@ -191,7 +195,6 @@ class PredictiveQP:
         (self.A1, self.b1), (self.A2, self.b2), (self.A3, self.b3), (self.A4, self.b4) = views
         p, n = self.p, self.n
         w4 = self.level_rows['smoothing'].start
-        self._tie_rows = slice(w4, w4 + self._vel_rows.start)     # n rows when c >= 2, else none
         self._vel_row0 = w4 + self._vel_rows.start
         self._sqrt_vel = np.sqrt(VELOCITY_SHARE)
         if self.secondary == 'joint_range':
@@ -200,27 +203,13 @@ class PredictiveQP:
         self._row_w_col = self._row_w[:, None]
         self._n_varying = self.level_rows['secondary'].stop    # rows of w1..w3
         self._P_const = np.zeros((self.nv, self.nv))
-        self._P_base = np.zeros((self.nv, self.nv))    # P_const with the tie at full weight
-        self._P_tie = np.zeros((self.nv, self.nv))     # the tie's part of P_base
-        self.tie_scale = 1.0
 
     def set_weights(self, weights) -> None:
         """Row weights of (21) from {level: lambda}; sums the constant part of P once."""
         for name, rows in self.level_rows.items():
             self._row_w[rows] = weights.get(name, 0.0)
         const = self.R[self._n_varying:]
-        self._P_base[:] = const.T @ (const * self._row_w_col[self._n_varying:])
-        tie = self.R[self._tie_rows]
-        self._P_tie[:] = weights.get('smoothing', 0.0) * (tie.T @ tie)
-        self._P_const[:] = self._P_base
-        self.tie_scale = 1.0
-
-    def set_tie_scale(self, a: float) -> None:
-        """Weigh the u_1 - u_2 tie of w4 by a in [0, 1]: P_const = P_base + (a - 1) w4 T' T."""
-        if a != self.tie_scale:
-            np.multiply(self._P_tie, a - 1.0, out=self._P_const)
-            self._P_const += self._P_base
-            self.tie_scale = a
+        self._P_const[:] = const.T @ (const * self._row_w_col[self._n_varying:])
 
     def set_weighted_cost(self, weights) -> None:
         """(21): P = sum_k w_k A_k' A_k, q = -sum_k w_k A_k' b_k for {level: w_k}."""
@@ -249,37 +238,26 @@ class PredictiveQP:
         return mask
 
     def smoothing_rows(self):
-        """Return the move-determining level w4 (b4 partly set per tick, see update).
+        """Return the last level w4 (its velocity targets b4 are set per tick, see update).
 
-        The level is
+            w4 = VELOCITY_SHARE ||qd(tau)||^2 + MIN_NORM_SHARE ||[u; s - 1]||^2
 
-            w4 = ||u_1 - u_2||^2 + VELOCITY_SHARE ||qd(tau)||^2 + MIN_NORM_SHARE ||[u; s - 1]||^2
-
-        In (18) the first move u_1 acts for one period only, so the cost barely depends on it and
-        even an exact solver lets it jump between its bounds: tying u_1 to u_2 (which acts for
-        tau_2 - tau_1 and is set by the task) costs nothing in path or scaling. At r >= 2 an
-        input-norm term leaves null-space velocity undamped (self-motion continues at constant
-        speed and eats the velocity bounds), so the predicted joint velocities qd(tau) =
-        L1 z0 + F1 u are minimised too. The small last part makes the level definite; at r = 3
-        it is the paper's jerk minimisation.
+        At r >= 2 an input-norm term alone leaves null-space velocity undamped (self-motion
+        goes on at constant speed and eats the velocity bounds), so the predicted joint
+        velocities qd(tau) = L1 z0 + F1 u are minimised; the small last part makes the level
+        definite (at r = 3 it is the paper's jerk minimisation). The first move u_1, which acts
+        for one period only and so barely enters the cost, is kept smooth by the rate bound of
+        ``set_move_rate``, not by this level: a u_1 - u_2 tie here held s down on fast paths
+        (the crawl, docs/method.md).
         """
-        n, c, p = self.n, self.c, self.p
-        rows = []
-        if c >= 2:
-            tie = np.zeros((n, self.nv))
-            tie[:, :n] = np.eye(n)
-            tie[:, n:2 * n] = -np.eye(n)
-            rows.append(tie)
-        vel = np.zeros((p * n, self.nv))
-        vel[:, :self.nu] = np.sqrt(VELOCITY_SHARE) * np.kron(self.F1s, np.eye(n))
-        rows.append(vel)
+        p = self.p
+        vel = np.zeros((p * self.n, self.nv))
+        vel[:, :self.nu] = np.sqrt(VELOCITY_SHARE) * np.kron(self.F1s, np.eye(self.n))
         norm = np.sqrt(MIN_NORM_SHARE) * np.eye(self.nv)   # ||u||^2 and ||1 - s||^2
-        rows.append(norm)
-        A4 = np.vstack(rows)
+        A4 = np.vstack([vel, norm])
         b4 = np.zeros(A4.shape[0])
-        b4[-self.p:] = np.sqrt(MIN_NORM_SHARE)
-        start = n if c >= 2 else 0
-        self._vel_rows = slice(start, start + p * n)
+        b4[-p:] = np.sqrt(MIN_NORM_SHARE)
+        self._vel_rows = slice(0, p * self.n)
         return A4, b4
 
     # ----------------------------------------------------------------- per tick
@@ -362,6 +340,21 @@ class PredictiveQP:
         self._Gu_mat = self._Gu_mat.reshape(kk * p * n, n * r)
         self._cl_flat, self._cu_flat = self._cl.reshape(-1), self._cu.reshape(-1)
         self._l_flat, self._u_flat = self._l_aff.reshape(-1), self._u_aff.reshape(-1)
+
+    def set_move_rate(self, u_prev: np.ndarray, delta: np.ndarray) -> None:
+        """Bound the applied move by the last one: |u_1 - u_prev| <= delta, inside (22).
+
+        u_prev lies inside the input bounds (it was applied), so the box is never empty.
+        """
+        np.subtract(u_prev, delta, out=self._u1_lo)
+        np.maximum(self._u1_lo, self._in_lo, out=self._u1_lo)
+        np.add(u_prev, delta, out=self._u1_hi)
+        np.minimum(self._u1_hi, self._in_hi, out=self._u1_hi)
+
+    def release_move_rate(self) -> None:
+        """Give the first move its full input bounds back (22)."""
+        self._u1_lo[:] = self._in_lo
+        self._u1_hi[:] = self._in_hi
 
     def set_scaling_cap(self, s_max: float) -> None:
         """Upper bound of every s_i (1 normally; ramps to 0 for a stop along the path)."""

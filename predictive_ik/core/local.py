@@ -13,6 +13,7 @@ class LocalIK(PredictiveIK):
 
     def __init__(self, kin, robot: RobotConfig, ik: IKConfig, solver: SolverConfig):
         super().__init__(kin, robot, ik, solver, instants=[ik.period])
+        self.move_rate = False      # the paper's baseline, as published: no bound on the move rate
 
 
 def make_controller(kin, robot: RobotConfig, ik: IKConfig, solver: SolverConfig):
