@@ -11,8 +11,9 @@ predictive_ik:
       q_max: [3.00, 3.00, 2.96, 2.09, 2.96, 2.09, 2.96, 2.09, 3.05]          # [rad]
       qd_max: [1.48, 1.48, 1.48, 1.48, 1.74, 1.30, 2.26, 2.35, 2.35]         # [rad/s]
       qdd_max: [12.0, 12.0, 12.0, 12.0, 12.0, 12.0, 12.0, 12.0, 12.0]        # [rad/s^2]
-      # r = 3: the paper bounds no jerk (it is minimised in the cost); a loose bound keeps the QP finite
-      qddd_max: [1.0e4, 1.0e4, 1.0e4, 1.0e4, 1.0e4, 1.0e4, 1.0e4, 1.0e4, 1.0e4]  # [rad/s^3]
+      # Jerk bound (not in the paper): r = 2 keeps the applied acceleration within qddd_max T of the
+      # last tick's (4 rad/s^2 a tick), r = 3 bounds its input; docs/method.md (smooth moves)
+      qddd_max: [4.0e3, 4.0e3, 4.0e3, 4.0e3, 4.0e3, 4.0e3, 4.0e3, 4.0e3, 4.0e3]  # [rad/s^3]
       # Home: elbow-up configuration used by the sim and as the static-IK seed.
       q_home: [0.0, 0.0, 0.0, -0.85, 0.0, 0.3, 0.0, -0.1, 0.0]                 # [rad]
     ik:
@@ -30,9 +31,8 @@ predictive_ik:
       viability_rho: 1.0          # |rho| = viability_rho * |Qdd| in (23)-(24)
       hierarchy_tolerance: 0.0    # how far a later level may move an earlier level's residual
       smoothing: 1.0              # weight of the move-determining level w4 in (21) (core/formulation.py)
-      preview: nominal            # x'(sigma0 + tau_i) as (19) (nominal) | x'(sigma0 + s tau_i) (scaled)
-      tie_release: 0.25           # weighted + nominal preview: the u_1 - u_2 tie of w4 weighs
-                                  # min(1, (s / tie_release)^2), 0 = off (README: the crawl)
+      preview: nominal            # x'(sigma0 + tau_i) as (19); 'scaled' (sigma0 + s tau_i) is an
+                                  # experiment switch only (docs/method.md)
       stop_time: 0.3              # s ramps from its value to 0 in this time on a stop request [s]
     solver:
       backend: daqp               # daqp | osqp (see README: OSQP misses the applied-move accuracy)

@@ -124,7 +124,6 @@ class IKConfig:
     smoothing: float = 1e-4
     stop_time: float = 0.3
     preview: str = 'nominal'
-    tie_release: float = 0.25
     clik_scaled: bool = False
 
     def __post_init__(self):
@@ -156,8 +155,6 @@ class IKConfig:
                               f'{self.hierarchy_tolerance!r}')
         if self.smoothing < 0.0:
             raise ConfigError(f'ik.smoothing must be >= 0, got {self.smoothing!r}')
-        if not 0.0 <= self.tie_release <= 1.0:
-            raise ConfigError(f'ik.tie_release must be in [0, 1], got {self.tie_release!r}')
         _positive('ik.stop_time', self.stop_time)
 
 
