@@ -19,6 +19,7 @@ counts as finished only if it came to rest within that time).
 from dataclasses import dataclass, replace
 import os
 from pathlib import Path
+import time
 from typing import Dict, Optional, Sequence, Tuple
 
 import numpy as np
@@ -29,12 +30,14 @@ from predictive_ik.core import make_controller, run_closed_loop
 from predictive_ik.core.closed_loop import default_t_max
 from predictive_ik.errors import ConfigError, InputError
 from predictive_ik.evaluation.metrics import compute_metrics
-from predictive_ik.paths import paper_path, PAPER_T_TOT, parse_path_file, Trajectory
+from predictive_ik.paths import (paper_path, PAPER_T_TOT, parse_path_file,
+                                 PERTURBATION_AMPLITUDE, SplinePath, Trajectory)
 
 #: Method name -> IKConfig changes (paper, Section IV: local (9), predictive p = c = 3 and 5
 #: with r = 2; Fig. 4: r = 3, p = 3).
 METHODS: Dict[str, dict] = {
     'local': {'method': 'local'},
+    'shipped': {},          # the configuration file's IK as it is (only the formulation set)
     'predictive-p3': {'method': 'predictive', 'instants': 3},
     'predictive-p5': {'method': 'predictive', 'instants': 5},
     'predictive-p3-r3': {'method': 'predictive', 'order': 3, 'instants': 3},
@@ -54,43 +57,77 @@ DEFAULT_END = 'done'
 DEFAULT_SETTLE = 0.2
 
 
+#: How a path file's entry is perturbed for seed k >= 1 (key ``perturbation``):
+#: 'default' = the path's own ``perturbed`` (the paper's: every parameter, and every point of a
+#: points path, shifted by U(-0.05, 0.05) m), 'points' = the same for a points path, 'shift' =
+#: the whole path shifted by one U(-0.05, 0.05) m draw per coordinate, its shape kept (a densely
+#: sampled shape whose points were shifted one by one would become a rough one).
+PERTURBATIONS = ('default', 'points', 'shift')
+
+
 @dataclass(frozen=True)
 class PathCase:
-    """A path to evaluate: name, geometry, formulation and nominal durations [s]."""
+    """A path to evaluate: name, geometry, formulation, nominal durations [s], perturbation."""
 
     name: str
     path: object
     formulation: str
     t_tot: Tuple[float, ...]
+    perturbation: str = 'default'
 
 
 def load_eval_path_file(file) -> Dict[str, PathCase]:
     """Load a YAML path file (``predictive_ik.paths.path_file`` format) -> {name: PathCase}.
 
-    Each entry may also carry ``formulation: hierarchical|weighted`` (removed before the entry
-    is parsed); without it the paper's choice for X1/X2, else hierarchical.
+    Each entry may also carry ``formulation: hierarchical|weighted`` (without it the paper's
+    choice for X1/X2, else hierarchical) and ``perturbation`` (one of :data:`PERTURBATIONS`);
+    both are removed before the entry is parsed.
     """
     p = Path(file)
     try:
         data = yaml.safe_load(p.read_text())
     except (OSError, yaml.YAMLError) as exc:
         raise ConfigError(f'path file {str(p)!r} cannot be read: {exc}') from exc
-    forms = {}
+    extra = {'formulation': {}, 'perturbation': {}}
+    allowed = {'formulation': FORMULATIONS, 'perturbation': PERTURBATIONS}
     if isinstance(data, dict) and isinstance(data.get('paths'), list):
         entries = []
         for i, entry in enumerate(data['paths']):
-            if isinstance(entry, dict) and 'formulation' in entry:
+            if isinstance(entry, dict):
                 entry = dict(entry)
-                form = entry.pop('formulation')
-                if form not in FORMULATIONS:
-                    raise ConfigError(f'paths[{i}].formulation must be one of {FORMULATIONS}, '
-                                      f'got {form!r}')
-                forms[entry.get('name')] = form
+                for key, seen in extra.items():
+                    if key in entry:
+                        value = entry.pop(key)
+                        if value not in allowed[key]:
+                            raise ConfigError(f'paths[{i}].{key} must be one of '
+                                              f'{allowed[key]}, got {value!r}')
+                        seen[entry.get('name')] = value
             entries.append(entry)
         data = dict(data, paths=entries)
     specs = parse_path_file(data, f'path file {str(p)!r}')
+    forms, perts = extra['formulation'], extra['perturbation']
     return {s.name: PathCase(s.name, s.path, forms.get(s.name, _default_formulation(s.name)),
-                             s.t_tot) for s in specs}
+                             s.t_tot, perts.get(s.name, 'default')) for s in specs}
+
+
+def perturbed_case(case: PathCase, seed: int) -> PathCase:
+    """Return the case with its path perturbed by seed (0: unchanged), as ``case.perturbation``.
+
+    Raises:
+        InputError: 'shift' or 'points' on a path that is not a points path.
+    """
+    if seed <= 0:
+        return case
+    rng = np.random.default_rng(seed)
+    if case.perturbation == 'default':
+        return replace(case, path=case.path.perturbed(rng))
+    if not isinstance(case.path, SplinePath):
+        raise InputError(f'perturbation {case.perturbation!r} needs a points path, '
+                         f'{case.name!r} is a {type(case.path).__name__}')
+    if case.perturbation == 'points':
+        return replace(case, path=case.path.perturbed(rng))
+    shift = rng.uniform(-PERTURBATION_AMPLITUDE, PERTURBATION_AMPLITUDE, size=3)
+    return replace(case, path=SplinePath(case.path.control_points + shift))
 
 
 def _default_formulation(name: str) -> str:
@@ -188,9 +225,7 @@ def resolve_path(spec: RunSpec) -> PathCase:
         if spec.path_name not in cases:
             raise InputError(f'path_name {spec.path_name!r} is not in {spec.path_file} '
                              f'(has {sorted(cases)})')
-        case = cases[spec.path_name]
-        if spec.seed > 0:
-            case = replace(case, path=case.path.perturbed(np.random.default_rng(spec.seed)))
+        case = perturbed_case(cases[spec.path_name], spec.seed)
     if spec.formulation is not None:
         case = replace(case, formulation=spec.formulation)
     return case
@@ -297,14 +332,21 @@ def result_record(result: RunResult, file: str) -> dict:
 
 
 def run_and_save(spec: RunSpec, runs_dir) -> dict:
-    """Worker entry: run, write the npz, return the results.json record (errors recorded)."""
+    """Worker entry: run, write the npz, return the results.json record (errors recorded).
+
+    The record's ``wall_time`` [s] is the run's wall-clock time (set-up and metrics included).
+    """
+    t0 = time.monotonic()
     try:
         result = run(spec)
     except Exception as exc:  # noqa: BLE001 - one failed run must not stop a sweep
         return {'path': spec.path_name, 't_tot': float(spec.t_tot), 'method': spec.method,
-                'seed': int(spec.seed), 'plant': spec.plant,
-                'error': f'{type(exc).__name__}: {exc}', 'file': None}
-    return result_record(result, os.path.join('runs', save_run(result, runs_dir)))
+                'seed': int(spec.seed), 'plant': spec.plant, 'formulation': spec.formulation,
+                'error': f'{type(exc).__name__}: {exc}', 'file': None,
+                'wall_time': time.monotonic() - t0}
+    rec = result_record(result, os.path.join('runs', save_run(result, runs_dir)))
+    rec['wall_time'] = time.monotonic() - t0
+    return rec
 
 
 def expand_specs(cases: Sequence[PathCase], methods: Sequence[str], seeds: Sequence[int],

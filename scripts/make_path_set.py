@@ -1,0 +1,213 @@
+#!/usr/bin/env python3
+"""Write config/path_set.yaml: the evaluation's own path set (issue 13), from fixed seeds.
+
+Shapes (all in the region of X1 and X2: x in [0, 0.6], y in [-0.6, 0.2], z in [1.0, 1.6] m):
+a rounded square with tight corners, a slot (long straight sides, tight U-turns), a
+figure-eight, a helix, two random smooth splines (seeds 1 and 2), a long straight line, a
+path along the top of the workspace (just below the iiwa base of the identified geometry) and
+X1, X2. Every shape is written as points through which the path file's C^2 spline passes
+(``kind: points``), sampled at most SPACING apart on the arcs, 6 decimals (1 um: the rounding
+adds no visible curvature). Each entry has a fast T_tot (the local method must scale, s < 1)
+and a slow one (s ~ 1), chosen from local-method runs on the nominal paths (robot of
+2026-12-16, planar joint 1 at z = 2.55 m; local s_mean fast 0.15-0.65, slow 0.82-1.0).
+
+Usage: ``scripts/make_path_set.py [--out config/path_set.yaml] [--check]``; ``--check`` runs
+the static IK of the evaluation along every path (nominal and perturbed seeds 1-3).
+"""
+import argparse
+from pathlib import Path
+import sys
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+DEFAULT_OUT = ROOT / 'config' / 'path_set.yaml'
+#: Largest distance between consecutive points on curved parts [m].
+SPACING = 0.01
+#: Decimals written [m].
+DECIMALS = 6
+
+
+def rounded_rectangle(center, u, v, width, height, radius, spacing=SPACING):
+    """Return a closed rounded rectangle in the plane (u, v) through center [m].
+
+    It starts in the middle of the -v side and runs counter-clockwise about u x v; the corner
+    arcs have points every <= spacing [m].
+    """
+    c, u, v = (np.asarray(a, dtype=float) for a in (center, u, v))
+    a, b = width / 2 - radius, height / 2 - radius
+    # corners (centre in (u, v) coordinates, start angle)
+    corners = (((a, -b), -np.pi / 2), ((a, b), 0.0), ((-a, b), np.pi / 2),
+               ((-a, -b), np.pi))
+    pts = [(0.0, -height / 2)]
+    for (cu, cv), th0 in corners:
+        start = (cu + radius * np.cos(th0), cv + radius * np.sin(th0))
+        prev = pts[-1]
+        pts += _segment(prev, start, spacing * 5)[1:]
+        n = max(2, int(np.ceil(radius * np.pi / 2 / spacing)))
+        th = th0 + np.linspace(0.0, np.pi / 2, n + 1)
+        pts += [(cu + radius * np.cos(t), cv + radius * np.sin(t)) for t in th[1:]]
+    pts += _segment(pts[-1], (0.0, -height / 2), spacing * 5)[1:]
+    uv = np.array(pts)
+    return c + uv[:, :1] * u + uv[:, 1:] * v
+
+
+def _segment(p0, p1, spacing):
+    """Points from p0 to p1 (both included) at most spacing apart, denser at both ends."""
+    p0, p1 = np.asarray(p0, dtype=float), np.asarray(p1, dtype=float)
+    length = float(np.linalg.norm(p1 - p0))
+    if length < 1e-12:
+        return [tuple(p0)]
+    n = max(1, int(np.ceil(length / spacing)))
+    # cosine spacing: short steps next to the arcs keep the spline from bulging there
+    f = 0.5 - 0.5 * np.cos(np.linspace(0.0, np.pi, n + 3))
+    return [tuple(p0 + t * (p1 - p0)) for t in f]
+
+
+def figure_eight(center, half_width, half_height, depth, n=96):
+    """Return a figure-eight (Gerono lemniscate) in y-z, bent in x: one loop, n intervals."""
+    t = np.linspace(0.0, 2 * np.pi, n + 1)
+    c = np.asarray(center, dtype=float)
+    return c + np.stack([depth * np.cos(t), half_width * np.sin(t),
+                         half_height * np.sin(2 * t)], axis=1)
+
+
+def helix(center_xy, radius, z0, z1, turns, per_turn=32):
+    """Return a helix about a vertical axis from z0 to z1 [m]."""
+    n = int(round(turns * per_turn))
+    t = np.linspace(0.0, 2 * np.pi * turns, n + 1)
+    cx, cy = center_xy
+    return np.stack([cx + radius * np.cos(t), cy + radius * np.sin(t),
+                     np.linspace(z0, z1, n + 1)], axis=1)
+
+
+def random_spline(seed, n=8, low=(0.05, -0.55, 1.05), high=(0.55, 0.15, 1.55),
+                  min_step=0.15, max_turn=np.deg2rad(100.0)):
+    """Return n random points in a box, consecutive ones >= min_step apart, turns <= max_turn.
+
+    Drawn again (same generator) until the spline through them stays in the box.
+    """
+    from predictive_ik.paths import SplinePath
+    rng = np.random.default_rng(seed)
+    low, high = np.asarray(low), np.asarray(high)
+    while True:
+        pts = [rng.uniform(low, high)]
+        while len(pts) < n:
+            p = rng.uniform(low, high)
+            if np.linalg.norm(p - pts[-1]) < min_step:
+                continue
+            if len(pts) >= 2:
+                d0, d1 = pts[-1] - pts[-2], p - pts[-1]
+                cos = d0 @ d1 / (np.linalg.norm(d0) * np.linalg.norm(d1))
+                if np.arccos(np.clip(cos, -1.0, 1.0)) > max_turn:
+                    continue
+            pts.append(p)
+        pts = np.round(np.array(pts), DECIMALS)
+        path = SplinePath(pts)
+        xs = path.points(np.linspace(0.0, path.length, 2000))
+        if np.all(xs >= low - 1e-9) and np.all(xs <= high + 1e-9):
+            return pts
+
+
+def _points_yaml(pts) -> str:
+    rows = [f'[{", ".join(f"{v:.{DECIMALS}f}" for v in p)}]' for p in np.asarray(pts)]
+    return '[' + ',\n      '.join(rows) + ']'
+
+
+def entries():
+    """Return the path set: (name, comment, points (k, 3) [m], (fast, slow) T_tot [s], pert)."""
+    y_x1 = (0.35, -0.3, 1.3)
+    return [
+        ('square', 'rounded square 0.4 m in the plane x = 0.35 (as X1), corner radius 0.03 m',
+         rounded_rectangle(y_x1, (0, 1, 0), (0, 0, 1), 0.4, 0.4, 0.03), (1.2, 4.0), 'shift'),
+        ('slot', 'slot 0.5 x 0.12 m in the horizontal plane z = 1.15: long straight sides, '
+         'U-turns of radius 0.05 m',
+         rounded_rectangle((0.3, -0.25, 1.15), (0.6, -0.8, 0), (0.8, 0.6, 0), 0.5, 0.12, 0.05),
+         (1.0, 3.0), 'shift'),
+        ('figure8', 'figure-eight 0.5 x 0.3 m in y-z, bent 0.1 m in x',
+         figure_eight((0.3, -0.25, 1.3), 0.25, 0.15, 0.1), (1.0, 5.0), 'shift'),
+        ('helix', 'helix of radius 0.15 m about the vertical through (0.3, -0.25), 3 turns '
+         'from z = 1.05 to 1.55 m', helix((0.3, -0.25), 0.15, 1.05, 1.55, 3), (2.0, 6.0),
+         'shift'),
+        ('spline1', 'random smooth spline, 8 points (seed 1)', random_spline(1), (1.2, 4.0),
+         'points'),
+        ('spline2', 'random smooth spline, 8 points (seed 2)', random_spline(2), (1.2, 4.0),
+         'points'),
+        ('line', 'long straight line across the region, 0.99 m',
+         np.array([[0.05, -0.55, 1.05], [0.55, 0.15, 1.55]]), (0.3, 2.0), 'points'),
+        ('top', 'rounded rectangle 0.5 x 0.6 m along the top of the region, z = 1.575 m (near '
+         'the workspace boundary of the identified geometry: iiwa base at about 1.56 m)',
+         rounded_rectangle((0.3, -0.2, 1.575), (1, 0, 0), (0, 1, 0), 0.5, 0.6, 0.1),
+         (1.2, 6.0), 'shift'),
+    ]
+
+
+HEADER = """\
+# The evaluation's path set (issue 13): generated by scripts/make_path_set.py (do not edit by
+# hand; change the script and re-run it). Format: predictive_ik/paths/path_file.py, plus the
+# evaluation's keys (predictive_ik/evaluation/experiment.py): formulation, perturbation
+# (points: each point shifted by U(-0.05, 0.05) m per coordinate; shift: the whole path shifted
+# by one such draw, its shape kept). Lengths [m], T_tot [s]: a fast one (the local method has to
+# scale, s < 1) and a slow one (s about 1). Region of X1 / X2: x in [0, 0.6], y in [-0.6, 0.2],
+# z in [1.0, 1.6] m; every entry is reached by the static IK (test/test_path_set.py).
+# Run: predictive-ik-eval --path-file config/path_set.yaml, or scripts/evaluate_pathset.py.
+paths:
+"""
+
+PAPER = """\
+  # X1, X2 of the paper (config/paper_paths.yaml): X1 at the paper's fastest and slowest T_tot,
+  # X2 at its fastest and at 4 s (the local method still scales at the paper's 2 s: s 0.54)
+  - name: X1
+    kind: circle
+    center: [0.35, -0.3, 1.3]
+    radius: 0.25
+    normal: [1.0, 0.0, 0.0]
+    ref_dir: [0.0, 1.0, 0.0]
+    start_angle: 0.0
+    turns: 2
+    t_tot: [0.5, 4.0]
+  - name: X2
+    kind: sine
+    start: [0.5, 0.1, 1.2]
+    end: [0.0, 0.1, 1.2]
+    amplitude: 0.2
+    cycles: 2
+    phase: 0.0
+    lateral: [0.0, 0.0, 1.0]
+    t_tot: [0.8, 4.0]
+"""
+
+
+def render() -> str:
+    """Return the YAML text of the path set."""
+    out = [HEADER]
+    for name, comment, pts, t_tot, pert in entries():
+        out.append(f'  # {comment}\n')
+        out.append(f'  - name: {name}\n    kind: points\n')
+        out.append(f'    t_tot: [{", ".join(f"{t:g}" for t in t_tot)}]\n')
+        out.append(f'    perturbation: {pert}\n')
+        out.append(f'    points: {_points_yaml(pts)}\n')
+    out.append(PAPER)
+    return ''.join(out)
+
+
+def main(argv=None) -> int:
+    """Write the file; with --check, report the static-IK reach of every path."""
+    p = argparse.ArgumentParser(description=__doc__.split('\n')[0])
+    p.add_argument('--out', default=str(DEFAULT_OUT))
+    p.add_argument('--check', action='store_true', help='static IK along every path')
+    args = p.parse_args(argv)
+    Path(args.out).write_text(render())
+    print(f'wrote {args.out}')
+    if args.check:
+        from predictive_ik.evaluation.reachability import check_path_file
+        bad = 0
+        for line, ok in check_path_file(args.out, seeds=(0, 1, 2, 3)):
+            print(line)
+            bad += not ok
+        return 1 if bad else 0
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
