@@ -2,6 +2,8 @@
 
 Every number of the package lives in ``config/predictive_ik.yaml``; this module maps it onto
 frozen dataclasses and validates it, naming the field and the value of anything out of range.
+The defaults of ``IKConfig`` and ``SolverConfig`` are that file's lines (``packaged_defaults``),
+so ``IKConfig()`` equals the loaded file's ``ik``.
 """
 from dataclasses import dataclass, field, fields, replace
 import os
@@ -56,6 +58,62 @@ def _choice(name: str, value: str, options: Tuple[str, ...]) -> str:
     return value
 
 
+def parameters_from_yaml(path) -> Mapping[str, Any]:
+    """Return the ``ros__parameters`` mapping of the first node in a ROS 2 parameter file."""
+    with open(path, encoding='utf-8') as f:
+        doc = yaml.safe_load(f) or {}
+    for node in doc.values():
+        if isinstance(node, Mapping) and 'ros__parameters' in node:
+            return node['ros__parameters']
+    raise ConfigError(f'{path}: no ros__parameters section')
+
+
+def _packaged_parameters() -> Mapping[str, Any]:
+    """Return the ``ros__parameters`` of the packaged config file, read once."""
+    if not _PACKAGED:
+        _PACKAGED.update(parameters_from_yaml(default_config_path()))
+    return _PACKAGED
+
+
+_PACKAGED: dict = {}
+
+
+def _immutable(value: Any) -> Any:
+    """YAML lists -> tuples (a dataclass default must be immutable)."""
+    if isinstance(value, list):
+        return tuple(_immutable(v) for v in value)
+    return value
+
+
+def packaged_defaults(section: str):
+    """Return a class decorator that takes every field's default from the packaged YAML.
+
+    Placed below ``@dataclass``: each annotated field's default is its line in section
+    ``section`` of the packaged config/predictive_ik.yaml, so the file and the dataclass are
+    one source (``IKConfig()`` is the node's controller). Adding or removing a field needs the
+    annotation and the YAML line, nothing else; a field without its line, or a line without
+    its field, is a ConfigError when the module loads.
+    """
+    def decorate(cls):
+        params = _packaged_parameters().get(section)
+        where = f'{default_config_path()} section {section}'
+        if not isinstance(params, Mapping):
+            raise ConfigError(f'{where} is missing (the defaults of {cls.__name__})')
+        names = list(cls.__dict__.get('__annotations__', {}))
+        missing = [n for n in names if n not in params]
+        if missing:
+            raise ConfigError(f'{where}: field {section}.{missing[0]} of {cls.__name__} has '
+                              f'no line (every field needs one: it is the default)')
+        extra = sorted(set(params) - set(names))
+        if extra:
+            raise ConfigError(f'{where}: {section}.{extra[0]} = {params[extra[0]]!r} is not '
+                              f'a field of {cls.__name__}')
+        for name in names:
+            setattr(cls, name, _immutable(params[name]))
+        return cls
+    return decorate
+
+
 @dataclass(frozen=True)
 class RobotConfig:
     """Which robot, which frames and which limits (symmetric: Q_min = -Q_max, ...)."""
@@ -106,25 +164,29 @@ class RobotConfig:
 
 
 @dataclass(frozen=True)
+@packaged_defaults('ik')
 class IKConfig:
-    """The IK law: method, order r, horizon, formulation (20)/(21), weights, CLIK gain (19)."""
+    """The IK law: method, order r, horizon, formulation (20)/(21), weights, CLIK gain (19).
 
-    method: str = 'predictive'
-    period: float = 1e-3
-    order: int = 2
-    horizon: float = 0.1
-    instants: int = 3
-    formulation: str = 'weighted'
-    weights: Tuple[float, float, float] = (1e6, 1e3, 10.0)
-    clik_gain: float = 200.0
-    task_dim: int = 3
-    secondary_task: str = 'elbow_height'
-    viability_rho: float = 1.0
-    hierarchy_tolerance: float = 0.0
-    smoothing: float = 1e-4
-    stop_time: float = 0.3
-    preview: str = 'nominal'
-    clik_scaled: bool = False
+    Every default is the packaged config/predictive_ik.yaml's ``ik`` line (packaged_defaults).
+    """
+
+    method: str
+    period: float
+    order: int
+    horizon: float
+    instants: int
+    formulation: str
+    weights: Tuple[float, float, float]
+    clik_gain: float
+    clik_scaled: bool
+    task_dim: int
+    secondary_task: str
+    viability_rho: float
+    hierarchy_tolerance: float
+    smoothing: float
+    preview: str
+    stop_time: float
 
     def __post_init__(self):
         _choice('ik.preview', self.preview, ('nominal', 'scaled'))
@@ -159,16 +221,17 @@ class IKConfig:
 
 
 @dataclass(frozen=True)
+@packaged_defaults('solver')
 class SolverConfig:
-    """QP back end and its settings."""
+    """QP back end and its settings (defaults: the packaged YAML's ``solver`` lines)."""
 
-    backend: str = 'osqp'
-    eps_abs: float = 1e-5
-    eps_rel: float = 1e-5
-    max_iter: int = 4000
-    time_limit: float = 8e-4
-    polishing: bool = True
-    warm_starting: bool = True
+    backend: str
+    eps_abs: float
+    eps_rel: float
+    max_iter: int
+    time_limit: float
+    polishing: bool
+    warm_starting: bool
 
     def __post_init__(self):
         _choice('solver.backend', self.backend, ('osqp', 'daqp'))
@@ -230,16 +293,6 @@ def _section(cls, data: Mapping[str, Any], name: str):
         return cls(**data)
     except TypeError as exc:
         raise ConfigError(f'{name}: {exc}') from exc
-
-
-def parameters_from_yaml(path) -> Mapping[str, Any]:
-    """Return the ``ros__parameters`` mapping of the first node in a ROS 2 parameter file."""
-    with open(path, encoding='utf-8') as f:
-        doc = yaml.safe_load(f) or {}
-    for node in doc.values():
-        if isinstance(node, Mapping) and 'ros__parameters' in node:
-            return node['ros__parameters']
-    raise ConfigError(f'{path}: no ros__parameters section')
 
 
 def config_from_parameters(params: Mapping[str, Any]) -> Config:
