@@ -19,3 +19,12 @@ class UnreachableError(PredictiveIKError):
 
 class SolverError(PredictiveIKError):
     """A QP solver failed in a way that cannot be handled by braking."""
+
+
+class BadInput(InputError):
+    """A rejected input; ``field`` names the message field, ``value`` its offending value."""
+
+    def __init__(self, field: str, value, reason: str):
+        """Record the field [name], its value and the reason of the rejection."""
+        self.field, self.value, self.reason = field, value, reason
+        super().__init__(f'{field} = {value!r}: {reason}')

@@ -55,7 +55,7 @@ def moving():
         pub.publish(msg)
         assert env.spin_until(lambda: ik.state == 'tracking', TIMEOUT), list(ik.events)
         yield dict(env=env, ik=ik, plant=plant, pub=pub, states=bad_states, path=msg,
-                   main=ik._main)
+                   main=ik.follower.main)
         assert_commands_safe(plant.commands)
 
 
@@ -160,7 +160,7 @@ def test_bad_path_is_rejected_and_motion_continues(moving, case):
     assert ik.last_rejected == ik.rejections[-1]
     # the robot keeps its motion along the first path
     env.spin_for(0.05)
-    assert ik.state == 'tracking' and ik._main is moving['main']
+    assert ik.state == 'tracking' and ik.follower.main is moving['main']
     assert ik.ctl.cmd.sigma > sigma0
     assert_commands_safe(moving['plant'].commands[-500:])
 
@@ -171,7 +171,7 @@ def test_duplicate_path_is_ignored(moving):
     moving['pub'].publish(moving['path'])          # the very message being tracked
     _spin_until(env, ik, lambda: ik.duplicates > n_dup)
     assert len(ik.rejections) == n_rej
-    assert ik.state == 'tracking' and ik._main is moving['main']
+    assert ik.state == 'tracking' and ik.follower.main is moving['main']
 
 
 # --- bad joint states -------------------------------------------------------------------------
@@ -220,20 +220,20 @@ BAD_STATES = {
 def test_bad_joint_state_is_rejected(moving, case):
     env, ik, plant = moving['env'], moving['ik'], moving['plant']
     build, field = BAD_STATES[case]
-    n_bad = ik.states_rejected
+    n_bad = ik.follower.states_rejected
     moving['states'].publish(build(plant))
-    _spin_until(env, ik, lambda: ik.states_rejected > n_bad)
+    _spin_until(env, ik, lambda: ik.follower.states_rejected > n_bad)
     got_field, value, reason = ik.last_rejected
     assert got_field == field, (got_field, value, reason)
     env.spin_for(0.03)
-    assert ik.state == 'tracking' and not ik.stale and ik._main is moving['main']
+    assert ik.state == 'tracking' and not ik.stale and ik.follower.main is moving['main']
     assert np.all(np.isfinite(ik.q_meas))
     assert_commands_safe(plant.commands[-300:])
 
 
 def test_shuffled_state_with_extra_joints_is_accepted(moving):
     env, ik, plant = moving['env'], moving['ik'], moving['plant']
-    n_bad = ik.states_rejected
+    n_bad = ik.follower.states_rejected
     order = np.random.default_rng(1).permutation(9)
     names = [NAMES[k] for k in order] + ['gripper', 'camera_tilt']
 
@@ -244,7 +244,7 @@ def test_shuffled_state_with_extra_joints_is_accepted(moving):
     plant.override = shuffled
     env.spin_for(0.1)
     plant.override = None
-    assert ik.states_rejected == n_bad and not ik.stale
+    assert ik.follower.states_rejected == n_bad and not ik.stale
     assert ik.state == 'tracking'
     np.testing.assert_allclose(ik.q_meas, ik.ctl.z[:, 0], atol=0.01)
 
@@ -423,10 +423,10 @@ def test_fuzz_paths_and_states_keep_node_alive_and_commands_safe():
             assert ik.ticks >= t0 + 10
 
         feed()
-        _spin_until(env, ik, lambda: ik._future is None or ik._future.done())
+        _spin_until(env, ik, lambda: not ik._jobs.busy)
         env.spin_for(0.1)
         assert ik.commands_published > 250
         assert_commands_safe(plant.commands)
-        assert ik.guard_trips == 0
-        print(f'fuzz: {len(ik.rejections)} rejections, {ik.states_rejected} bad states, '
+        assert ik.counters.guard_trips == 0
+        print(f'fuzz: {len(ik.rejections)} rejections, {ik.follower.states_rejected} bad states, '
               f'events {len(ik.events)}')

@@ -6,7 +6,7 @@ import pytest
 
 ROS_FREE = ['predictive_ik', 'predictive_ik.config', 'predictive_ik.core', 'predictive_ik.paths',
             'predictive_ik.robot', 'predictive_ik.sim', 'predictive_ik.evaluation',
-            'predictive_ik.bags']
+            'predictive_ik.bags', 'predictive_ik.following']
 ROS_PACKAGES = ('rclpy', 'sensor_msgs', 'trajectory_msgs', 'nav_msgs', 'std_msgs',
                 'geometry_msgs', 'diagnostic_msgs')
 

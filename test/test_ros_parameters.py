@@ -1,52 +1,64 @@
-"""The config as ROS parameters: defaults, overrides from -p / params files, validation."""
-import numpy as np
+"""The parameter schema of both nodes: derived from the config, ranged, checked, declared."""
+from dataclasses import dataclass, fields
+
 import pytest
-from rclpy.node import Node
-from rclpy.parameter import Parameter
+from rcl_interfaces.msg import ParameterType
 
 from predictive_ik.config import load_config
-from predictive_ik.errors import ConfigError
-from predictive_ik.ros.parameters import config_items, declare_config_parameters
-from ros_harness import RosEnv
+from predictive_ik.ros import parameters as schema
+
+CFG = load_config()
 
 
-@pytest.fixture
-def env():
-    with RosEnv() as e:
-        yield e
+def test_config_specs_follow_the_dataclass_fields():
+    specs = schema.config_specs('ik', CFG.ik, read_only=('period',))
+    assert list(specs) == [f'ik.{f.name}' for f in fields(CFG.ik)]
+    assert specs['ik.order'] == schema.Spec(int, CFG.ik.order, specs['ik.order'].description,
+                                            1, 3, False)
+    assert specs['ik.weights'].type is list and specs['ik.weights'].default == list(
+        CFG.ik.weights)
+    assert specs['ik.period'].read_only and not specs['ik.horizon'].read_only
+
+    @dataclass(frozen=True)
+    class Smaller:          # a field removed from the dataclass disappears from the schema
+        order: int = 2
+        new_gain: float = 0.5
+
+    smaller = schema.config_specs('ik', Smaller())
+    assert list(smaller) == ['ik.order', 'ik.new_gain']
+    assert smaller['ik.new_gain'].type is float and smaller['ik.new_gain'].lo is None
 
 
-def _node(env, **overrides):
-    return env.add(Node('predictive_ik', namespace=env.namespace, context=env.context,
-                        parameter_overrides=[Parameter(k, value=v)
-                                             for k, v in overrides.items()]))
+def test_descriptor_carries_type_range_and_description():
+    d = schema.descriptor(schema.IK_NODE['approach_speed'])
+    assert d.type == ParameterType.PARAMETER_DOUBLE and 'approach' in d.description
+    assert d.floating_point_range[0].from_value == 1e-3
+    assert d.floating_point_range[0].to_value == 2.0
+    d = schema.descriptor(schema.SIM_NODE['tcp_pose_decimation'])
+    assert d.type == ParameterType.PARAMETER_INTEGER and d.integer_range[0].to_value == 1000
+    assert schema.descriptor(schema.COMMON['config_file']).read_only
 
 
-def test_defaults_round_trip(env):
-    reference = load_config()
-    config = declare_config_parameters(_node(env))
-    assert config_items(config) == config_items(reference)
-    assert config.robot.joints == reference.robot.joints
+@pytest.mark.parametrize('name, value, ok', [
+    ('approach_speed', 0.2, True), ('approach_speed', 50.0, False),
+    ('drift_tolerance', float('nan'), False), ('max_path_points', 1, False),
+    ('publish_joint_trajectory', True, True), ('state_timeout', 0.0, False)])
+def test_check_names_parameter_and_value(name, value, ok):
+    reason = schema.check(schema.IK_NODE, name, value)
+    assert (reason is None) == ok
+    if not ok:
+        assert name in reason and str(value)[:3] in reason
 
 
-def test_overrides_are_applied_and_typed(env):
-    node = _node(env, **{'ik.horizon': 0.2, 'ik.clik_gain': 100, 'sim.payload_mass': 2,
-                         'robot.qdd_max': [10] * 9, 'solver.backend': 'daqp'})
-    config = declare_config_parameters(node)
-    assert config.ik.horizon == 0.2 and config.ik.clik_gain == 100
-    assert config.sim.payload_mass == 2
-    np.testing.assert_array_equal(config.robot.qdd_max, np.full(9, 10.0))
-    assert config.solver.backend == 'daqp'
-    assert not node.set_parameters([Parameter('ik.horizon', value=0.3)])[0].successful
+def test_apply_config_converts_arrays_and_validates():
+    config = schema.apply_config(CFG, {'ik.weights': [1.0, 2.0, 3.0], 'solver.max_iter': 7})
+    assert config.ik.weights == (1.0, 2.0, 3.0) and config.solver.max_iter == 7
+    with pytest.raises(ValueError, match='formulation'):
+        schema.apply_config(CFG, {'ik.formulation': 'nonsense'})
 
 
-def test_bad_override_names_field(env):
-    with pytest.raises(ConfigError, match='ik.order'):
-        declare_config_parameters(_node(env, **{'ik.order': 7}))
-
-
-def test_only_some_sections(env):
-    node = _node(env)
-    config = declare_config_parameters(node, sections=('sim',))
-    assert node.has_parameter('sim.timestep') and not node.has_parameter('ik.horizon')
-    assert config.ik == load_config().ik
+def test_both_nodes_share_the_common_parameters():
+    from predictive_ik.ros import ik_node, sim_node
+    for module in (ik_node, sim_node):
+        epilog = module.build_parser().epilog
+        assert all(name in epilog for name in schema.COMMON), epilog

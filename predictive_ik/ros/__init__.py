@@ -12,7 +12,7 @@ from predictive_ik.ros.conversions import (arrays_to_joint_state, arrays_to_traj
                                            PathPoints, points_to_path, seconds_to_duration,
                                            time_to_ns, time_to_seconds,
                                            trajectory_point_to_arrays)
-from predictive_ik.ros.parameters import config_items, declare_config_parameters
+from predictive_ik.ros.parameters import config_specs, declare, Spec
 from predictive_ik.ros.runner import message_class, qos_profile, run
 
 _LAZY = {
@@ -25,7 +25,7 @@ _LAZY = {
 
 __all__ = [
     'JointStateMapper', 'PathPoints', 'arrays_to_joint_state', 'arrays_to_trajectory_point',
-    'config_items', 'declare_config_parameters',
+    'Spec', 'config_specs', 'declare',
     'duration_to_seconds', 'joint_state_to_arrays', 'message_class', 'ns_to_time',
     'path_to_points', 'points_to_path', 'qos_profile', 'run', 'seconds_to_duration',
     'time_to_ns', 'time_to_seconds', 'topics', 'trajectory_point_to_arrays', *_LAZY,

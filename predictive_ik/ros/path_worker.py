@@ -25,21 +25,19 @@ from typing import NamedTuple, Optional
 
 import numpy as np
 
-from predictive_ik.errors import InputError
-from predictive_ik.paths import SampledTrajectory, Trajectory
+from predictive_ik.errors import BadInput, InputError
+from predictive_ik.paths import (approach_table, geometric_path, remaining_trajectory,
+                                 SampledTrajectory, Trajectory)
+from predictive_ik.robot import check_reachable, UnreachablePoint
 from predictive_ik.robot.kinematics import Kinematics
-from predictive_ik.robot.static_ik import static_ik
 from predictive_ik.ros.path_cdr import path_from_cdr
-from predictive_ik.ros.path_input import (approach_trajectory, BadInput, check_reachable,
-                                          geometric_path, parse_path, remaining_trajectory)
+from predictive_ik.ros.path_input import parse_path
 from predictive_ik.ros.runner import normal_priority, normal_priority_scope
 
 NS_PER_S = 1_000_000_000
 #: Worker kinds (ik_node parameter ``path_worker``).
 PROCESS, THREAD = 'process', 'thread'
 WORKER_KINDS = (PROCESS, THREAD)
-#: Knot intervals of an approach's table (exact for a line under the quintic law (27)).
-APPROACH_TABLE_INTERVALS = 8
 #: Largest kinematics batch of the worker's model (static IK solves one configuration) [-].
 WORKER_BATCH = 1
 
@@ -85,16 +83,11 @@ def ready() -> bool:
 
 
 def build_approach(tcp, start, params: dict) -> Optional[SampledTrajectory]:
-    """Return the approach line from ``tcp`` to ``start`` [m] as a table, None when short.
+    """Return the approach table from ``tcp`` to ``start`` [m] (None when within threshold).
 
-    None when |start - tcp| <= params['approach_threshold'] (the CLIK term (19) removes such
-    offsets); else :func:`approach_trajectory` at peak speed params['approach_speed'] [m/s],
-    tabulated with APPROACH_TABLE_INTERVALS knot intervals.
+    ``paths.approach_table`` at params['approach_speed'] [m/s], params['approach_threshold'].
     """
-    if float(np.linalg.norm(start - tcp)) <= params['approach_threshold']:
-        return None
-    approach = approach_trajectory(tcp, start, params['approach_speed'])
-    return SampledTrajectory(approach, approach.duration / APPROACH_TABLE_INTERVALS)
+    return approach_table(tcp, start, params['approach_speed'], params['approach_threshold'])
 
 
 def _approach(traj, snap: dict):
@@ -148,8 +141,12 @@ def prepare(kind: str, seq: int, payload, snap: dict, frame_id: str) -> Prepared
             traj = SampledTrajectory(Trajectory(geometric, req.t_tot))
         except InputError as exc:
             raise BadInput('Path.poses', len(req.points), str(exc)) from exc
-        check_reachable(_STATE.kin, _STATE.robot, req.points,
-                        params['reachability_samples'], snap['q_seed'], static_ik)
+        try:
+            check_reachable(_STATE.kin, _STATE.robot, req.points,
+                            params['reachability_samples'], snap['q_seed'])
+        except UnreachablePoint as exc:
+            raise BadInput(f'Path.poses[{exc.index}].pose.position', exc.point,
+                           f'outside the reachable workspace ({exc.reason})') from exc
     except BadInput as exc:
         return Prepared(seq, 'rejected', None, None, 0, time.perf_counter() - t0, started,
                         (exc.field, exc.value, exc.reason))
@@ -192,3 +189,83 @@ class PathWorker:
     def shutdown(self) -> None:
         """Cancel queued jobs and let the worker end (does not wait for a running job)."""
         self._pool.shutdown(wait=False, cancel_futures=True)
+
+
+class PathJobs:
+    """The node's path job queue: one job in the worker, the newest one waiting, one result.
+
+    A new job supersedes the waiting one and any prepared result not adopted yet; results of
+    jobs older than the newest (``seq``) are dropped.
+
+    Args:
+        worker: a :class:`PathWorker` (or anything with ``submit`` and ``shutdown``).
+        frame_id: the frame paths must be in.
+    """
+
+    def __init__(self, worker, frame_id: str):
+        """Start with nothing queued."""
+        self.worker, self.frame_id = worker, frame_id
+        self.seq = 0
+        self.future = None
+        self.prepared: Optional[Prepared] = None
+        self._next = None
+
+    @property
+    def busy(self) -> bool:
+        """A job is in the worker."""
+        return self.future is not None and not self.future.done()
+
+    @property
+    def pending(self) -> bool:
+        """A job is in the worker or a result waits for adoption."""
+        return self.future is not None or self.prepared is not None
+
+    def queue(self, kind: str, payload, snapshot) -> None:
+        """Queue a job (``snapshot()`` -> the dict of :func:`prepare`, taken when submitted)."""
+        self.seq += 1
+        self._next = (kind, self.seq, payload, snapshot)
+        self.prepared = None
+        self.submit()
+
+    def submit(self) -> None:
+        """Hand the waiting job to the worker when it is free."""
+        if self._next is None or self.busy:
+            return
+        kind, seq, payload, snapshot = self._next
+        self._next = None
+        self.future = self.worker.submit(kind, seq, payload, snapshot(), self.frame_id)
+
+    def drop(self) -> None:
+        """Forget the waiting job and result; the job in the worker will be ignored."""
+        self._next = None
+        self.prepared = None
+        self.seq += 1
+
+    def collect(self):
+        """Return (result, error) of a finished job, (None, None) while none has finished.
+
+        ``error`` is (field, value, reason) of a rejected path; a result of an older job than
+        the newest is dropped (None, None). The next job is submitted.
+        """
+        fut = self.future
+        if fut is None or not fut.done():
+            return None, None
+        self.future = None
+        try:
+            result = fut.result()
+        except BadInput as exc:
+            result, error = None, (exc.field, exc.value, exc.reason)
+        except Exception as exc:  # noqa: BLE001 - any failure rejects the path only
+            result, error = None, ('Path', type(exc).__name__, str(exc))
+        else:
+            error = result.error
+        self.submit()
+        if error is not None:
+            return result, error
+        if result.seq != self.seq:
+            return None, None
+        return result, None
+
+    def shutdown(self) -> None:
+        """Stop the worker."""
+        self.worker.shutdown()

@@ -165,6 +165,12 @@ def add_runtime_arguments(parser: argparse.ArgumentParser,
     return parser
 
 
+def runtime_options(opts) -> dict:
+    """Keyword arguments of :func:`run` from the options of :func:`add_runtime_arguments`."""
+    return dict(executor=opts.executor, cpus=parse_cpus(opts.cpus),
+                rt_priority=opts.rt_priority)
+
+
 def message_class(msgtype: str):
     """Return the rclpy message class of a type name like ``'sensor_msgs/msg/JointState'``.
 

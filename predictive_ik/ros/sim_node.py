@@ -43,8 +43,7 @@ from typing import Optional, Sequence
 from geometry_msgs.msg import PoseStamped
 import mujoco
 import numpy as np
-from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
-                                ParameterType, SetParametersResult)
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -52,9 +51,10 @@ from trajectory_msgs.msg import JointTrajectoryPoint
 
 from predictive_ik.config import load_config
 from predictive_ik.errors import InputError, PredictiveIKError
+from predictive_ik.ros import parameters as schema
 from predictive_ik.ros.conversions import ns_to_time, trajectory_point_to_arrays
-from predictive_ik.ros.runner import (add_runtime_arguments, parse_cli, parse_cpus,
-                                      qos_profile, run)
+from predictive_ik.ros.runner import (add_runtime_arguments, parse_cli, qos_profile, run,
+                                      runtime_options)
 from predictive_ik.ros.tick_log import TickLogger
 from predictive_ik.ros.topics import CLOCK, JOINT_COMMAND, JOINT_STATES, TCP_POSE
 from predictive_ik.sim import robot_plant
@@ -62,14 +62,8 @@ from predictive_ik.sim.plant import TCP_SITE
 
 NODE_NAME = 'mujoco_sim'
 NS_PER_S = 1_000_000_000
-#: Default real-time factor (1 = wall-clock pace) and its allowed range.
-REALTIME_FACTOR = 1.0
-REALTIME_FACTOR_MAX = 100.0
-#: TCP pose published every this many ticks (10 ticks of 1 ms = 100 Hz).
-TCP_POSE_DECIMATION = 10
-#: The last command is continued at its velocity this long, then held with zero velocity [s]
-#: (50 IK periods of 1 ms: the IK node is clearly gone).
-COMMAND_TIMEOUT = 0.05
+# defaults and ranges of the parameters: ros/parameters.py (SIM_NODE; command_timeout 50 ms =
+# 50 IK periods: the IK node is clearly gone)
 #: Largest backlog [ticks] caught up at once; a longer stall is dropped, not replayed.
 MAX_LAG_TICKS = 100
 #: Ticks run per timer callback when realtime_factor = 0 (keeps the executor responsive).
@@ -78,32 +72,6 @@ FAST_TICKS_PER_CALLBACK = 10
 #: the catch-up bursts of the pacing (up to MAX_LAG_TICKS) so that recorders lose none.
 COMMAND_DEPTH = 10
 STATE_DEPTH = 100
-#: Frame of the TCP pose (the URDF's world).
-FRAME_ID = 'world'
-
-
-def _descriptor(description: str, ptype: int, lo=None, hi=None, read_only=False):
-    d = ParameterDescriptor(description=description, type=ptype, read_only=read_only)
-    if lo is not None and ptype == ParameterType.PARAMETER_DOUBLE:
-        d.floating_point_range = [FloatingPointRange(from_value=float(lo), to_value=float(hi),
-                                                     step=0.0)]
-    elif lo is not None and ptype == ParameterType.PARAMETER_INTEGER:
-        d.integer_range = [IntegerRange(from_value=int(lo), to_value=int(hi), step=1)]
-    return d
-
-
-_D, _I = ParameterType.PARAMETER_DOUBLE, ParameterType.PARAMETER_INTEGER
-_B, _S = ParameterType.PARAMETER_BOOL, ParameterType.PARAMETER_STRING
-#: Plant parameters mirrored from the ``sim`` section of the config (read-only: the plant is
-#: built once). name -> (description, lower bound, upper bound).
-SIM_PARAMETERS = {
-    'payload_mass': ('extra TCP mass unknown to the controller [kg]', 0.0, 100.0),
-    'inertia_error': ('relative error of the controller inertia M(q) [-]', -0.9, 10.0),
-    'position_noise': ('std of the measured q noise [rad]', 0.0, 1.0),
-    'velocity_noise': ('std of the measured qd noise [rad/s]', 0.0, 10.0),
-    'outer_bandwidth': ('P position loop bandwidth [Hz]', 0.01, 1000.0),
-    'inner_bandwidth': ('PI velocity loop bandwidth [Hz]', 0.01, 1000.0),
-}
 
 
 class SimNode(Node):
@@ -117,30 +85,16 @@ class SimNode(Node):
         """
         super().__init__(NODE_NAME, **node_kwargs)
         self.log = TickLogger(self.get_logger())     # for the 1 ms path
-        config_file = self.declare_parameter(
-            'config_file', '', _descriptor('predictive_ik YAML file ("" = packaged config)', _S,
-                                           read_only=True)).value
-        config = load_config(config_file or None)
-        sim_overrides = {name: float(self.declare_parameter(
-            f'sim.{name}', float(getattr(config.sim, name)),
-            _descriptor(desc, _D, lo, hi, read_only=True)).value)
-            for name, (desc, lo, hi) in SIM_PARAMETERS.items()}
-        self.config = replace(config, sim=replace(config.sim, **sim_overrides))
-        seed = self.declare_parameter('seed', 0, _descriptor(
-            'seed of the measurement noise', _I, 0, 2 ** 31 - 1, read_only=True)).value
-        self._rtf = self.declare_parameter('realtime_factor', REALTIME_FACTOR, _descriptor(
-            'simulated / wall time, 0 = as fast as possible', _D, 0.0,
-            REALTIME_FACTOR_MAX)).value
-        self.publish_clock = self.declare_parameter('publish_clock', False, _descriptor(
-            'publish /clock and stamp with simulated time', _B, read_only=True)).value
-        self._decimation = self.declare_parameter(
-            'tcp_pose_decimation', TCP_POSE_DECIMATION,
-            _descriptor('publish the TCP pose every N ticks', _I, 1, 1000)).value
-        self._timeout = self.declare_parameter('command_timeout', COMMAND_TIMEOUT, _descriptor(
-            'continue the last command this long, then hold [s]; 0 = hold it as it is', _D, 0.0,
-            10.0)).value
-        self.frame_id = self.declare_parameter('frame_id', FRAME_ID, _descriptor(
-            'frame of the TCP pose', _S, read_only=True)).value
+        common = schema.declare(self, schema.COMMON)
+        config = load_config(common['config_file'] or None)
+        sim = schema.declare(self, schema.config_specs('sim', config.sim, schema.SIM_FIELDS,
+                                                       read_only=schema.SIM_FIELDS))
+        self.config = replace(config, sim=replace(config.sim, **{
+            k.split('.', 1)[1]: float(v) for k, v in sim.items()}))
+        own = schema.declare(self, schema.SIM_NODE)
+        seed, self._rtf = own['seed'], own['realtime_factor']
+        self.publish_clock, self._decimation = own['publish_clock'], own['tcp_pose_decimation']
+        self._timeout, self.frame_id = own['command_timeout'], common['frame_id']
 
         robot = self.config.robot
         self.joint_names = robot.joints
@@ -340,16 +294,13 @@ def build_parser() -> argparse.ArgumentParser:
     """Command line of ``sim_node``: everything else is a ROS parameter (``--ros-args -p``)."""
     return add_runtime_arguments(argparse.ArgumentParser(
         prog='sim_node', description=__doc__.split('\n')[0],
-        epilog='parameters: config_file, seed, realtime_factor, publish_clock, '
-               'tcp_pose_decimation, command_timeout, frame_id, '
-               + ', '.join(f'sim.{name}' for name in SIM_PARAMETERS)))
+        epilog='parameters: ' + ', '.join([*schema.COMMON, *schema.SIM_NODE, *(
+            f'sim.{name}' for name in schema.SIM_FIELDS)])))
 
 
 def main(args: Optional[Sequence[str]] = None) -> int:
     """Entry point of the ``sim_node`` executable."""
-    opts = parse_cli(build_parser(), args)
-    return run(SimNode, args, executor=opts.executor, cpus=parse_cpus(opts.cpus),
-               rt_priority=opts.rt_priority)
+    return run(SimNode, args, **runtime_options(parse_cli(build_parser(), args)))
 
 
 if __name__ == '__main__':
