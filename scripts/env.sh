@@ -12,5 +12,6 @@ fi
 export MUJOCO_GL="${MUJOCO_GL:-egl}"
 unset _pik_root
 # One BLAS thread: the 1 ms path multiplies small matrices, and OpenBLAS threads on two shared
-# cores made single products take 10-30 ms (measured by scripts/benchmark_formulations.py).
+# cores made single products take 10-30 ms (measured by
+# docs/experiments/benchmark_formulations.py).
 export OPENBLAS_NUM_THREADS="${OPENBLAS_NUM_THREADS:-1}"

@@ -186,6 +186,7 @@ def test_path_argument_overrides_and_cli(tmp_path, synthetic, capsys):
     assert main([str(tmp_path / 'missing')]) == 2
 
 
+@pytest.mark.dds
 def test_record_replay_analyze_round_trip(tmp_path, synthetic):
     """Replaying the synthetic bag into the recorder gives a bag with the same metrics."""
     from predictive_ik.ros.record_node import RecordNode

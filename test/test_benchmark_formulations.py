@@ -1,4 +1,4 @@
-"""The sparse state-space QP of scripts/benchmark_formulations.py is the core's condensed QP.
+"""The sparse state-space QP of docs/experiments/benchmark_formulations.py = the condensed QP.
 
 Three ticks of the shipped controller on X1 (weighted (21), p = 3, r = 2): at random points that
 meet the dynamics, the sparse residuals, cost and constraint slacks equal the condensed ones, and
@@ -14,7 +14,8 @@ import pytest
 
 from predictive_ik.core.qp import DaqpBackend, OsqpBackend
 
-SCRIPT = Path(__file__).resolve().parents[1] / 'scripts' / 'benchmark_formulations.py'
+SCRIPT = (Path(__file__).resolve().parents[1] / 'docs' / 'experiments'
+          / 'benchmark_formulations.py')
 #: (u, s) of the two optima agree to this (the brief's accuracy) [rad/s^2, -]
 OPTIMUM_TOL = 1e-6
 #: identities that hold to rounding

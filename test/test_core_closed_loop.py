@@ -222,14 +222,41 @@ def test_hold_brakes_within_the_acceleration_bound(kin, q_x1):
     assert np.all(np.abs(ctl.z[:, 0] - q0) <= bound + 1e-9)
 
 
-@pytest.mark.parametrize('formulation', ['weighted', 'hierarchical'])
-def test_osqp_backend_runs_within_limits(kin, q_x1, formulation):
-    """OSQP stays selectable: inexact solutions are handled (no exception), limits hold."""
-    cfg = CFG.with_ik(formulation=formulation).with_solver(backend='osqp')
+def _backend_run(kin, q0, backend, ticks=600, every=10):
+    """X1 at T_tot 2 s on one back end: failures, applied-move gaps to a KKT solve, e_max."""
+    cfg = CFG.with_solver(backend=backend)
     ctl = make_controller(kin, cfg.robot, cfg.ik, cfg.solver)
-    log = run_closed_loop(ctl, Trajectory(path_x1(), 1.0), q_x1, t_max=0.3)
-    assert_within_limits(log, cfg.robot)
-    assert ctl.stats.ticks == len(log.t)
+    ctl.start(Trajectory(path_x1(), 2.0), q0)
+    gaps, tcp, q, qd, qdd = [], [], [], [], []
+    for k in range(ticks):
+        cmd = ctl.step()
+        tcp.append(kin.tcp(cmd.q))
+        q.append(cmd.q.copy()), qd.append(cmd.qd.copy()), qdd.append(cmd.qdd.copy())
+        if k % every == 0 and cmd.status == 'ok':
+            d = ctl.qp.data
+            cert = kkt_certificate(d.P, d.q, d.A, d.l, d.u, ctl.x)
+            gaps.append(np.max(np.abs(cert.x_kkt[:ctl.n] - ctl.x[:ctl.n])))
+    log = type('Log', (), dict(q=np.array(q), qd=np.array(qd), qdd=np.array(qdd)))
+    assert_within_limits(log, cfg.robot)      # both: the braking fallback guarantees it
+    e_max = distance_to_path(path_x1(), np.array(tcp)).max()
+    return ctl.stats.failures, np.array(gaps), e_max, ctl.cmd.sigma
+
+
+def test_osqp_against_daqp_on_the_weighted_qp(kin, q_x1):
+    """What the OSQP back end achieves against DAQP (why DAQP is the default, README).
+
+    Measured (600 ticks of X1 at 2 s, weighted form): DAQP 0 failures, applied move within
+    1e-7 rad/s^2 (median) of a direct KKT solve, e_max 9e-6 m, sigma 0.52 s; OSQP 183
+    failures (braking ticks), move off the KKT solution by 124 rad/s^2 (median), e_max 1.2e-2 m,
+    sigma 0.28 s. The bounds below leave wide margins; should OSQP come close to DAQP, this
+    test fails and the solver choice is to be measured again.
+    """
+    f_d, gaps_d, e_d, sigma_d = _backend_run(kin, q_x1, 'daqp')
+    f_o, gaps_o, e_o, sigma_o = _backend_run(kin, q_x1, 'osqp')
+    assert f_d == 0 and np.median(gaps_d) < 1e-4 and e_d < 1e-3
+    assert f_o >= 60                               # >= 10 % of the ticks fail
+    assert np.median(gaps_o) > 1.0                 # the applied move is not the QP's [rad/s^2]
+    assert e_o > 10 * e_d and sigma_o < 0.8 * sigma_d
 
 
 def test_warm_up_leaves_the_controller_idle_at_q(kin, q_x1):

@@ -72,6 +72,7 @@ def test_log_parsing():
     assert failed.startswith('failed: state stopping')
 
 
+@pytest.mark.dds
 def test_node_process_stops_on_sigint(tmp_path):
     env = demo.ros_environment(log_dir=tmp_path / 'log')
     proc = demo.NodeProcess('send_path', [demo.executable('send_path'), 'X1', '--t-tot', '2'],

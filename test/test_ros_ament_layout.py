@@ -1,4 +1,8 @@
-"""colcon builds the ament_python package: executables in lib/predictive_ik, index, share."""
+"""colcon builds the ament_python package: executables in lib/predictive_ik, index, share.
+
+Every console entry point of setup.py is checked (installed, executable, ``--help`` runs).
+"""
+import ast
 import os
 from pathlib import Path
 import shutil
@@ -7,9 +11,30 @@ import sys
 
 import pytest
 
+pytestmark = pytest.mark.colcon
+
 ROOT = Path(__file__).resolve().parent.parent
 COLCON = Path(sys.executable).parent / 'colcon'
-EXECUTABLES = ('sim_node', 'record', 'replay', 'send_path')
+
+
+def _console_scripts():
+    """Names of setup.py's console_scripts (read from its source, not by running it)."""
+    for node in ast.walk(ast.parse((ROOT / 'setup.py').read_text())):
+        if isinstance(node, ast.Dict):
+            for key, value in zip(node.keys, node.values):
+                if isinstance(key, ast.Constant) and key.value == 'console_scripts':
+                    return tuple(e.value.split('=')[0].strip() for e in value.elts)
+    raise AssertionError('setup.py has no console_scripts')
+
+
+EXECUTABLES = _console_scripts()
+
+
+def test_every_node_is_an_entry_point():
+    assert {'ik_node', 'sim_node', 'send_path', 'record', 'replay', 'analyze'} <= set(
+        EXECUTABLES), EXECUTABLES
+
+
 #: Not part of the package source: left out of the copy that colcon builds.
 _IGNORE = shutil.ignore_patterns('.git', '.venv', 'build', 'install', 'log', '__pycache__',
                                  '*.egg-info', '.pytest_cache', 'test', 'out')
@@ -46,7 +71,8 @@ def test_layout(install):
 @pytest.mark.parametrize('exe', EXECUTABLES)
 def test_installed_executable_runs(install, exe):
     site = next(install.glob('lib/python3*/site-packages'))
-    env = dict(os.environ, PYTHONPATH=str(site))
+    # what sourcing install/setup.bash sets for this package (the share folder is found by it)
+    env = dict(os.environ, PYTHONPATH=str(site), AMENT_PREFIX_PATH=str(install))
     result = subprocess.run([str(install / 'lib' / 'predictive_ik' / exe), '--help'],
                             capture_output=True, text=True, timeout=60, env=env, cwd=site)
     assert result.returncode == 0, result.stdout + result.stderr

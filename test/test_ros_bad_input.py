@@ -24,6 +24,8 @@ from predictive_ik.ros.conversions import arrays_to_joint_state
 from predictive_ik.ros.runner import qos_profile
 from ros_harness import RosEnv
 
+pytestmark = pytest.mark.dds
+
 TIMEOUT = 20.0      # [s] bound of a wait (never reached by a passing test)
 #: state_timeout of the nodes whose test is not about stale states [s]: the single test
 #: process on a loaded machine sometimes stalls beyond the default 20 ms

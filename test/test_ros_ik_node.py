@@ -19,6 +19,8 @@ from predictive_ik.ros.conversions import JointStateMapper
 from predictive_ik.ros.sim_node import SimNode
 from ros_harness import RosEnv
 
+pytestmark = pytest.mark.dds
+
 TIMEOUT = 30.0          # [s] bound of a wait (never reached by a passing test)
 #: Real-time factor of the sim in the closed-loop test (the IK step costs about 1-2 ms here).
 SIM_RTF = 0.3

@@ -3,6 +3,7 @@ import time
 
 from nav_msgs.msg import Path
 import numpy as np
+import pytest
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
@@ -14,6 +15,8 @@ from predictive_ik.ros.record_node import RecordNode
 from predictive_ik.ros.replay_node import ReplayNode
 from predictive_ik.ros.runner import qos_profile
 from ros_harness import RosEnv
+
+pytestmark = pytest.mark.dds
 
 TIMEOUT = 5.0  # [s] upper bound of every wait (a failing test stops here)
 ODD_NAMES = ['a', 'bb', 'ccc']  # odd count and lengths: buffers that are not 8-byte aligned

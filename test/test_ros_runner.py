@@ -69,6 +69,7 @@ def _call(env, client, request):
     return future.result()
 
 
+@pytest.mark.dds
 def test_nodes_under_the_events_executor(tmp_path):
     with RosEnv() as env:
         ns = env.namespace

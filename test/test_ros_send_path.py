@@ -14,6 +14,7 @@ from ros_harness import RosEnv
 TIMEOUT = 5.0  # [s]
 
 
+@pytest.mark.dds
 def test_late_subscriber_gets_path_with_timing_law_stamps():
     t_tot = 1.2
     sampled = sample_path(path_x2(), t_tot)

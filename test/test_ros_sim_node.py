@@ -12,6 +12,8 @@ from predictive_ik.ros.conversions import arrays_to_trajectory_point, JointState
 from predictive_ik.ros.sim_node import SimNode
 from ros_harness import RosEnv
 
+pytestmark = pytest.mark.dds
+
 TIMEOUT = 5.0  # [s] bound of each wait
 CONFIG = load_config()
 HOME = CONFIG.robot.q_home

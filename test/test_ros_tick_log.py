@@ -1,12 +1,15 @@
 """TickLogger: the same /rosout records as rclpy's logger, the caller named, throttled per site."""
 import sys
 
+import pytest
 from rcl_interfaces.msg import Log
 from rclpy.logging import LoggingSeverity
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 from predictive_ik.ros.tick_log import TickLogger
 from ros_harness import RosEnv
+
+pytestmark = pytest.mark.dds
 
 TIMEOUT = 10.0      # [s] bound of a wait (never reached by a passing test)
 ROSOUT_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,

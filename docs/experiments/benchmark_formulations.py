@@ -1,6 +1,9 @@
 #!/usr/bin/env python3
 """The condensed QP of the core against the sparse state-space QP (issue 3, item 6).
 
+An experiment whose decision is taken (the condensed form is kept, DAQP is the default back
+end; docs/solver.md gives the figures); kept so that those figures can be made again.
+
 Both forms are the same weighted problem (21) of one tick:
 
 condensed (core/formulation.py): x = [u (c moves x n joints), s (p)]; the joint states at the
@@ -21,7 +24,7 @@ times the back ends of the core (``OsqpBackend``, ``DaqpBackend``) on both forms
 then ``solve`` (index-map gather, ``update(Px, q, l, u)`` for OSQP, warm-started, pattern set up
 once; A is constant in both forms of (21)).
 
-    .venv/bin/python scripts/benchmark_formulations.py [--ticks 600] [--start 100]
+    .venv/bin/python docs/experiments/benchmark_formulations.py [--ticks 600] [--start 100]
 
 The exact reference is the condensed problem solved by DAQP (primal tolerance 1e-9).
 """
