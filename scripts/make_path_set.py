@@ -8,8 +8,7 @@ path along the top of the workspace (just below the iiwa base of the identified 
 X1, X2. Every shape is written as points through which the path file's C^2 spline passes
 (``kind: points``), sampled at most SPACING apart on the arcs, 6 decimals (1 um: the rounding
 adds no visible curvature). Each entry has a fast T_tot (the local method must scale, s < 1)
-and a slow one (s ~ 1), chosen from local-method runs on the nominal paths (robot of
-2026-12-16, planar joint 1 at z = 2.55 m; local s_mean fast 0.15-0.65, slow 0.82-1.0).
+and a slow one (s ~ 1), chosen from local-method runs on the nominal paths (see the header).
 
 Usage: ``scripts/make_path_set.py [--out config/path_set.yaml] [--check]``; ``--check`` runs
 the static IK of the evaluation along every path (nominal and perturbed seeds 1-3).
@@ -148,8 +147,11 @@ HEADER = """\
 # evaluation's keys (predictive_ik/evaluation/experiment.py): formulation, perturbation
 # (points: each point shifted by U(-0.05, 0.05) m per coordinate; shift: the whole path shifted
 # by one such draw, its shape kept). Lengths [m], T_tot [s]: a fast one (the local method has to
-# scale, s < 1) and a slow one (s about 1). Region of X1 / X2: x in [0, 0.6], y in [-0.6, 0.2],
-# z in [1.0, 1.6] m; every entry is reached by the static IK (test/test_path_set.py).
+# scale, s < 1) and a slow one (s about 1). Local method, nominal paths, s_mean at the fast /
+# slow T_tot: 0.15-0.65 / 0.82-1.0 with planar joint 1 at (0, 0, 2.55) m, 0.30-0.72 / 0.97-1.0
+# with it at (-0.6, 0, 1.8) m (the geometry issue's candidate). Region of X1 / X2: x in
+# [0, 0.6], y in [-0.6, 0.2], z in [1.0, 1.6] m; every entry is reached by the static IK
+# (test/test_path_set.py).
 # Run: predictive-ik-eval --path-file config/path_set.yaml, or scripts/evaluate_pathset.py.
 paths:
 """
