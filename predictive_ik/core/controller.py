@@ -15,6 +15,7 @@ import numpy as np
 from predictive_ik.config import IKConfig, RobotConfig, SolverConfig
 from predictive_ik.core import kernels
 from predictive_ik.core.formulation import PredictiveQP
+from predictive_ik.core.hierarchy import NullSpaceHierarchy
 from predictive_ik.core.horizon import Integrator, make_horizon, parabolic_instants
 from predictive_ik.core.limits import braking_input, JointLimits
 from predictive_ik.core.orientation import rotation_error
@@ -41,8 +42,8 @@ PREVIEW_MIN_S = 0.05
 #: r = 2: bound the applied move's change, |u_1 - u_prev| <= qddd_max T (robot.qddd_max, the
 #: jerk bound): without it u_1, which acts for one period only, jumped between its bounds.
 MOVE_RATE = True
-#: Diagonal added to the singular Hessians of the earlier levels of (20) for DAQP; it picks one
-#: of the level's minimisers, whose residual the later levels then keep within the tolerance.
+#: Diagonal added to the singular Hessian of the task level of (20) for DAQP; it picks one of
+#: the level's minimisers, whose residual the later levels keep (core/hierarchy.py).
 LEVEL_REGULARISATION = 1e-9
 
 
@@ -84,6 +85,9 @@ class PredictiveIK:
         instants: override of the instants tau [s] (the local method uses (T,)).
     """
 
+    #: bound the applied move's rate (MOVE_RATE); the local method keeps the paper's baseline
+    bounds_move_rate = MOVE_RATE
+
     def __init__(self, kin, robot: RobotConfig, ik: IKConfig, solver: SolverConfig,
                  instants=None):
         self.kin, self.robot, self.cfg, self.solver_cfg = kin, robot, ik, solver
@@ -97,18 +101,20 @@ class PredictiveIK:
         self.limits = JointLimits.from_config(robot, ik.viability_rho)
         self.m = ik.task_dim
         self.hierarchical = ik.formulation == 'hierarchical'
+        move_rate = self.bounds_move_rate and ik.order == 2
         self.qp = PredictiveQP(self.horizon, self.limits, self.m, ik.secondary_task,
-                               self.hierarchical, clik_scaled=ik.clik_scaled)
+                               hierarchical=False, clik_scaled=ik.clik_scaled,
+                               move_rate=move_rate)
         p, n, r = self.horizon.p, self.n, ik.order
         if getattr(kin, 'max_batch', p + 1) < p + 1:
             raise InputError(f'kinematics max_batch must be >= {p + 1}, got {kin.max_batch}')
         if self.hierarchical:
             self.levels = ['task', 'scaling'] + (
                 ['secondary'] if ik.secondary_task != 'none' else []) + ['smoothing']
-            self.backends = {lv: make_backend(self.qp.data, solver) for lv in self.levels}
-            for lv in self.levels[:-1]:     # only the last level's Hessian is definite
-                if hasattr(self.backends[lv], 'regularisation'):
-                    self.backends[lv].regularisation = LEVEL_REGULARISATION
+            first = make_backend(self.qp.data, solver)
+            if hasattr(first, 'regularisation'):     # the task level's Hessian is singular
+                first.regularisation = LEVEL_REGULARISATION
+            self.hierarchy = NullSpaceHierarchy(self.qp, self.levels, first)
         else:
             lam1, lam2, lam3 = ik.weights
             self.weights = {'task': lam1, 'scaling': lam2, 'secondary': lam3,
@@ -125,7 +131,6 @@ class PredictiveIK:
         self._Ls0 = np.ascontiguousarray(self.horizon.Ls[0])
         self.x = np.zeros(self.qp.nv)
         self._s_plan = self.x[self.qp.nu:]
-        self._x_level = np.zeros(self.qp.nv)
         self._Q = np.zeros((p + 1, n))
         self._xdes = np.zeros((p + 1, 3))
         self._xd_des = np.zeros((p + 1, 3))
@@ -142,7 +147,7 @@ class PredictiveIK:
         self._z_next = np.zeros((n, r))
         self._u_lo, self._u_hi = self.limits.lower[r], self.limits.upper[r]
         #: r = 2: the applied acceleration moves by at most qddd_max T a tick (MOVE_RATE)
-        self.move_rate = MOVE_RATE and r == 2
+        self.move_rate = move_rate
         self._delta_u = self.T * self.limits.upper[3]
         # the limit test of the next state (kernels.advance): max(C z - h) <= LIMIT_SLACK
         self._C_safe, self._h = self._safety_rows()
@@ -379,19 +384,8 @@ class PredictiveIK:
         return res.ok
 
     def _solve_hierarchical(self, s_cap: float) -> bool:
-        qp, tol = self.qp, self.cfg.hierarchy_tolerance
-        qp.unlock_all()
-        qp.set_scaling_cap(s_cap)
-        for k, level in enumerate(self.levels):
-            qp.set_cost([(1.0, level)])
-            res = self.backends[level].solve(self._x_level)
-            if not res.ok:
-                self.cmd.status = f'{level}:{res.status}'
-                if k == 0:
-                    return False
-                return True     # keep the last level's solution: higher priorities hold
-            self.x[:] = self._x_level
-            if level != self.levels[-1]:
-                qp.lock(level, self.x, tol)
-        self.cmd.status = 'ok'
-        return True
+        """(20) by the null-space hierarchy (core/hierarchy.py); False if the task level fails."""
+        self.qp.set_scaling_cap(s_cap)
+        res = self.hierarchy.solve(self.x)
+        self.cmd.status = res.status
+        return res.ok

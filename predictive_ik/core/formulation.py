@@ -53,10 +53,17 @@ class PredictiveQP:
         task_dim: m, 3 (position) or 6 (pose).
         secondary: 'elbow_height', 'joint_range', 'minimum_norm' or 'none'.
         hierarchical: append lock rows for the lexicographic form (20).
+        clik_scaled: K e_c inside X' and scaled by s as (19) (else added unscaled).
+        move_rate: r = 2 with the first move's rate bounded (``set_move_rate``): the velocity
+            bounds of (22) and (26) past tau_1 keep qdd_max^2 / (2 qddd_max) of headroom, the
+            velocity gained while the bounded move ramps from qdd_max down to 0, so that the
+            plan never reaches a velocity bound faster than the move can ease off (measured
+            without it: u_1 at +-12 rad/s^2 met the velocity bound at tau_1 and the box had
+            to be released, 10-15 ticks a fast run).
     """
 
     def __init__(self, horizon: Horizon, limits: JointLimits, task_dim: int, secondary: str,
-                 hierarchical: bool, clik_scaled: bool = False):
+                 hierarchical: bool, clik_scaled: bool = False, move_rate: bool = False):
         h = horizon
         n, r, p, c, m = limits.n, h.order, h.p, h.c, task_dim
         self.h, self.limits = h, limits
@@ -147,6 +154,8 @@ class PredictiveQP:
         # the first move's box, views for set_move_rate (r-th derivative bounds of (22))
         self._u1_lo, self._u1_hi = self.data.l[:n], self.data.u[:n]
         self._in_lo, self._in_hi = limits.lower[r].copy(), limits.upper[r].copy()
+        self._inv_2j = 0.5 / limits.upper[3]
+        self._ramp_rows, self._ramp_coef = self._first_instant_rows(move_rate)
         s0 = self._row_d[0]
         self._l_d = self.data.l[s0:s0 + r * p * n].reshape(r, p, n)
         self._u_d = self.data.u[s0:s0 + r * p * n].reshape(r, p, n)
@@ -342,14 +351,45 @@ class PredictiveQP:
         self._l_flat, self._u_flat = self._l_aff.reshape(-1), self._u_aff.reshape(-1)
 
     def set_move_rate(self, u_prev: np.ndarray, delta: np.ndarray) -> None:
-        """Bound the applied move by the last one: |u_1 - u_prev| <= delta, inside (22).
+        """Bound the applied move by the last one: |u_1 - u_prev| <= delta, inside (22) (r = 2).
 
-        u_prev lies inside the input bounds (it was applied), so the box is never empty.
+        u_prev lies inside the input bounds (it was applied), so the box is never empty. Call
+        it after ``update``, which rewrites the bounds of (22) and (26).
+
+        The rows of (22) (velocity) and (26) at tau_1 then also keep the velocity the move
+        gains while it eases off to 0 at the rate bound, u_1^2 / (2 qddd_max):
+        c u_1 + max(u_1, 0)^2 / (2 qddd) <= h becomes a bound on u_1 (kernels.ramp_bounds).
+        With it, qd + qdd^2 / (2 qddd) <= Qd is invariant under the rate bound, and a
+        velocity bound is never met at full acceleration (measured without it: 10-15 ticks
+        of a fast run released the box to brake at a velocity bound).
         """
         np.subtract(u_prev, delta, out=self._u1_lo)
         np.maximum(self._u1_lo, self._in_lo, out=self._u1_lo)
         np.add(u_prev, delta, out=self._u1_hi)
         np.minimum(self._u1_hi, self._in_hi, out=self._u1_hi)
+        if self._ramp_rows.size:
+            kernels.ramp_bounds(self.data.l, self.data.u, self._ramp_rows, self._ramp_coef,
+                                self._inv_2j, self._u1_lo, self._u1_hi)
+
+    def _first_instant_rows(self, move_rate: bool):
+        """Rows of (22) (d = 1) and (26) at tau_1 that act on u_1 of one joint only.
+
+        Returns (rows (k, ) joint-major index array, coef (k, )): row rows[k] reads
+        coef[k] u_1,j in [l, u] for the joint j = k % n (empty unless move_rate and r = 2).
+        """
+        n = self.n
+        if not move_rate or self.r != 2:
+            return np.zeros(0, dtype=np.intp), np.zeros(0)
+        starts = [self._row_d[1]] + [s0 for s0, *_ in self._row_via]
+        rows, coef = [], []
+        for s0 in starts:
+            for j in range(n):
+                a = self.data.A[s0 + j]
+                if np.count_nonzero(a) != 1 or a[j] <= 0.0:
+                    return np.zeros(0, dtype=np.intp), np.zeros(0)
+                rows.append(s0 + j)
+                coef.append(a[j])
+        return np.array(rows, dtype=np.intp), np.array(coef)
 
     def release_move_rate(self) -> None:
         """Give the first move its full input bounds back (22)."""

@@ -200,3 +200,36 @@ def lock_box(x, start, stop, tol, lo, hi):
         v = min(max(x[i], lo[i]), hi[i])
         lo[i] = max(v - tol, lo[i])
         hi[i] = min(v + tol, hi[i])
+
+
+@njit(**JIT)
+def ramp_bounds(lo, hi, rows, coef, inv_2j, u1_lo, u1_hi):
+    """Fold the rows at tau_1 with the ramp into the bounds of u_1.
+
+    c u + max(u, 0)^2 / (2 j) <= hi[row] and c u - min(u, 0)^2 / (2 j) >= lo[row] bound u_1
+    of joint k % n (rows[k], coef[k] = c > 0; inv_2j[j] = 1 / (2 j)).
+
+    Solves a u^2 + c u = h for u >= 0 (a = 1 / (2 j)): u = 2 h / (c + sqrt(c^2 + 4 a h)), and
+    u = h / c when h < 0 (the linear branch); likewise below.
+    """
+    n = u1_lo.shape[0]
+    for k in range(rows.shape[0]):
+        j = k % n
+        c = coef[k]
+        a = inv_2j[j]
+        h = hi[rows[k]]
+        if h < np.inf:
+            if h >= 0.0:
+                top = 2.0 * h / (c + np.sqrt(c * c + 4.0 * a * h))
+            else:
+                top = h / c
+            if top < u1_hi[j]:
+                u1_hi[j] = top
+        g = -lo[rows[k]]
+        if g < np.inf:
+            if g >= 0.0:
+                bot = -2.0 * g / (c + np.sqrt(c * c + 4.0 * a * g))
+            else:
+                bot = -g / c
+            if bot > u1_lo[j]:
+                u1_lo[j] = bot

@@ -11,9 +11,11 @@ from predictive_ik.core.controller import PredictiveIK
 class LocalIK(PredictiveIK):
     """Task-priority IK with scaling on the current instant (no horizon)."""
 
+    #: the paper's baseline as published: no bound on the move's rate
+    bounds_move_rate = False
+
     def __init__(self, kin, robot: RobotConfig, ik: IKConfig, solver: SolverConfig):
         super().__init__(kin, robot, ik, solver, instants=[ik.period])
-        self.move_rate = False      # the paper's baseline, as published: no bound on the move rate
 
 
 def make_controller(kin, robot: RobotConfig, ik: IKConfig, solver: SolverConfig):

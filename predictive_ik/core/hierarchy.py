@@ -1,0 +1,280 @@
+"""The lexicographic form (20) solved level by level in the null space of the levels above.
+
+Level 1 (the task w1) is solved on x = [u; s] with the ordinary back end. Every later level k
+is solved in x = x_{k-1} + N_k z, where the columns of N_k span the null space of the residual
+rows of all the levels above: all minimisers of a least-squares level share its residual
+R_j x (the level is strictly convex in R_j x), so x_{k-1} + N_k z with any z keeps every
+earlier residual at its optimum. Level k is then
+
+    min_z  ||R_k (x_{k-1} + N_k z) - b_k||^2 + eps ||z||^2
+    s.t.   l - k slack <= C (x_{k-1} + N_k z) <= u + k slack
+
+with C the box and the rows of (22)/(26). z = 0 is feasible (x_{k-1} met level k-1's bounds,
+relaxed by one slack less), so a later level is feasible by construction: no equality lock is
+handed to the solver. Rows of C N_k that vanish (a variable fixed by the levels above) and
+rows that no x in the outer box can violate are left out. eps makes a rank-deficient level
+definite (a proximal term about x_{k-1}); the last level w4 is definite by itself.
+
+This is the null-space method of prioritised least squares (Siciliano and Slotine 1991;
+Kanoun, Lamiraux and Wieber 2011, [7] of the paper), with the inequalities kept as
+constraints of every level. The earlier form with lock rows A_j x = A_j x_j* failed on
+17-78 % of the ticks: DAQP declared the locked problems infeasible although x_j* violated the
+locks by only 1e-11 to 1e-10 (docs/hierarchy.md).
+"""
+import math
+import time
+
+from numba import njit
+import numpy as np
+
+from predictive_ik.core.qp import QPResult
+
+#: Proximal weight of a rank-deficient later level (scaling, secondary) [-]; measured: 1e-9
+#: left 10-40 % of those levels to DAQP's "infeasible", 1e-7 a few, 1e-5 none.
+LEVEL_PROXIMAL = 1e-5
+#: Relaxation of the bounds per level [SI of the rows]: level k may exceed a bound by k slack,
+#: so that the solution of level k - 1 lies strictly inside level k's bounds.
+LEVEL_SLACK = 1e-8
+#: A row of C N whose norm is below this is constant on the level's null space [SI].
+ZERO_ROW = 1e-9
+#: Relative size below which a Householder column counts as dependent (rank) [-].
+RANK_TOL = 1e-10
+#: DAQP settings of the later levels (stateless, cold-started: no history).
+DAQP_LEVEL = {'iter_limit': 2000, 'primal_tol': 1e-9}
+
+
+@njit(cache=True, nogil=True)
+def null_space_update(Rp, N, d, tol, W, Q, v, N_out):
+    """N_out[:, :d'] = N[:, :d] Q2: a basis of {z : Rp N z = 0} in x-space; returns d'.
+
+    Householder QR of (Rp N)' = Q R (d x r); the columns of Q past the rank span the null
+    space. A column whose remaining norm is below tol max|Rp N| is dependent and skipped.
+    W (>= d x r), Q (>= d x d), v (>= d) are work arrays.
+    """
+    r, nv = Rp.shape
+    scale = 0.0
+    for i in range(d):
+        for j in range(r):
+            acc = 0.0
+            for k in range(nv):
+                acc += Rp[j, k] * N[k, i]
+            W[i, j] = acc
+            if abs(acc) > scale:
+                scale = abs(acc)
+    for i in range(d):
+        for j in range(d):
+            Q[i, j] = 1.0 if i == j else 0.0
+    rank = 0
+    for j in range(r):
+        if rank >= d:
+            break
+        norm2 = 0.0
+        for i in range(rank, d):
+            norm2 += W[i, j] ** 2
+        norm = math.sqrt(norm2)
+        if norm <= tol * scale or norm == 0.0:
+            continue
+        alpha = -norm if W[rank, j] > 0.0 else norm
+        m = d - rank
+        for i in range(m):
+            v[i] = W[rank + i, j]
+        v[0] -= alpha
+        vv = 0.0
+        for i in range(m):
+            vv += v[i] * v[i]
+        for jj in range(j + 1, r):
+            dot = 0.0
+            for i in range(m):
+                dot += v[i] * W[rank + i, jj]
+            g = 2.0 * dot / vv
+            for i in range(m):
+                W[rank + i, jj] -= g * v[i]
+        for row in range(d):
+            dot = 0.0
+            for i in range(m):
+                dot += Q[row, rank + i] * v[i]
+            g = 2.0 * dot / vv
+            for i in range(m):
+                Q[row, rank + i] -= g * v[i]
+        rank += 1
+    dn = d - rank
+    for k in range(nv):
+        for c in range(dn):
+            acc = 0.0
+            for i in range(d):
+                acc += N[k, i] * Q[i, rank + c]
+            N_out[k, c] = acc
+    return dn
+
+
+@njit(cache=True, nogil=True)
+def level_problem(R, b, r0, r1, N, d, x, C, lo_c, hi_c, slack, eps, screen, H, f, A, hi, lo,
+                  RN, res, Cx):
+    """Write level [r0, r1) of R as a QP in z (module doc); returns the number of rows kept.
+
+    H (d x d, flat) = RN' RN + eps I, f = RN' (R x - b), with RN = R[r0:r1] N[:, :d]; the
+    rows i of C with screen[i] whose C_i N is not zero go to A (m x d, flat), with the bounds
+    lo_c - C x - slack and hi_c - C x + slack.
+    """
+    nr = r1 - r0
+    nv = N.shape[0]
+    for a in range(nr):
+        acc = -b[r0 + a]
+        for k in range(nv):
+            acc += R[r0 + a, k] * x[k]
+        res[a] = acc
+        for c in range(d):
+            acc = 0.0
+            for k in range(nv):
+                acc += R[r0 + a, k] * N[k, c]
+            RN[a, c] = acc
+    for i in range(d):
+        acc = 0.0
+        for a in range(nr):
+            acc += RN[a, i] * res[a]
+        f[i] = acc
+        for j in range(i, d):
+            acc = 0.0
+            for a in range(nr):
+                acc += RN[a, i] * RN[a, j]
+            if i == j:
+                acc += eps
+            H[i * d + j] = acc
+            H[j * d + i] = acc
+    m = 0
+    nc = C.shape[0]
+    for i in range(nc):
+        if not screen[i]:
+            continue
+        acc = 0.0
+        for k in range(nv):
+            acc += C[i, k] * x[k]
+        Cx[i] = acc
+        norm2 = 0.0
+        for c in range(d):
+            acc = 0.0
+            for k in range(nv):
+                acc += C[i, k] * N[k, c]
+            A[m * d + c] = acc
+            norm2 += acc * acc
+        if norm2 <= ZERO_ROW * ZERO_ROW:
+            continue
+        hi[m] = min(hi_c[i] - Cx[i] + slack, 1e30)
+        lo[m] = max(lo_c[i] - Cx[i] - slack, -1e30)
+        m += 1
+    return m
+
+
+@njit(cache=True, nogil=True)
+def add_step(x, N, d, z):
+    """Add the level's step to x: x += N[:, :d] z."""
+    for k in range(x.shape[0]):
+        acc = 0.0
+        for c in range(d):
+            acc += N[k, c] * z[c]
+        x[k] += acc
+
+
+@njit(cache=True, nogil=True)
+def binding_rows(reach_hi, reach_lo, hi_c, lo_c, nb, screen):
+    """Mark in screen the rows that may bind.
+
+    Those are the bounded box rows (i < nb), and the others whose reach over the outer box
+    crosses one of their bounds.
+    """
+    for i in range(screen.shape[0]):
+        if i < nb:
+            screen[i] = lo_c[i] > -np.inf or hi_c[i] < np.inf
+        else:
+            screen[i] = reach_hi[i - nb] > hi_c[i] or reach_lo[i - nb] < lo_c[i]
+
+
+class NullSpaceHierarchy:
+    """Solve (20) level by level (module doc); level 1 with ``first``, the rest with DAQP.
+
+    Args:
+        qp: the PredictiveQP (no lock rows); its R, b hold the levels' residuals.
+        levels: level names in priority order, e.g. ('task', 'scaling', 'secondary',
+            'smoothing'); the last one must be definite.
+        first: the back end of level 1 (cost set by ``qp.set_cost``).
+    """
+
+    def __init__(self, qp, levels, first):
+        import daqp
+        self._daqp = daqp
+        self.qp, self.levels, self.first = qp, tuple(levels), first
+        d = qp.data
+        nv, nc = qp.nv, qp.n_fixed
+        self.nv, self.nc = nv, nc
+        self._C = np.ascontiguousarray(d.A[:nc])          # box and (22)/(26): constant values
+        self._rows = [(qp.level_rows[lv].start, qp.level_rows[lv].stop) for lv in self.levels]
+        r_max = max(r1 - r0 for r0, r1 in self._rows)
+        G, box_lo, box_hi = self._C[nv:], d.l[:nv].copy(), d.u[:nv].copy()
+        with np.errstate(invalid='ignore'):
+            pos, neg = np.maximum(G, 0.0), np.minimum(G, 0.0)
+            self._reach_hi = np.nan_to_num(pos @ box_hi + neg @ box_lo, nan=np.inf)
+            self._reach_lo = np.nan_to_num(pos @ box_lo + neg @ box_hi, nan=-np.inf)
+        self._screen = np.zeros(nc, dtype=np.bool_)
+        self._N = np.zeros((nv, nv))
+        self._N2 = np.zeros((nv, nv))
+        self._W = np.zeros((nv, r_max))
+        self._Q = np.zeros((nv, nv))
+        self._v = np.zeros(nv)
+        self._H = np.zeros(nv * nv)
+        self._f = np.zeros(nv)
+        self._A = np.zeros(nc * nv)
+        self._hi = np.zeros(nc)
+        self._lo = np.zeros(nc)
+        self._sense = np.zeros(nc, dtype=np.int32)
+        self._RN = np.zeros((r_max, nv))
+        self._res = np.zeros(r_max)
+        self._Cx = np.zeros(nc)
+        self._eye = np.eye(nv)
+        #: per level: ticks solved, ticks whose level failed (the earlier levels' x is kept)
+        self.failed = {lv: 0 for lv in self.levels}
+        self.dims = [nv] * len(self.levels)
+
+    def solve(self, x_out: np.ndarray) -> QPResult:
+        """Solve the levels in order; x_out gets the last level's solution.
+
+        Returns ok False only when level 1 fails. A later level that fails (never seen on
+        the path set) leaves x at the levels above, which meet every bound; its name is in
+        the status and it is counted in ``failed``.
+        """
+        t0 = time.perf_counter()
+        qp, d = self.qp, self.qp.data
+        qp.set_cost([(1.0, self.levels[0])])
+        res = self.first.solve(x_out)
+        if not res.ok:
+            self.failed[self.levels[0]] += 1
+            return QPResult(False, f'{self.levels[0]}:{res.status}', res.iterations,
+                            time.perf_counter() - t0)
+        binding_rows(self._reach_hi, self._reach_lo, d.u, d.l, self.nv, self._screen)
+        N, N2 = self._N, self._N2
+        N[:] = self._eye
+        dim = self.nv
+        status = 'ok'
+        last = len(self.levels) - 1
+        for k in range(1, len(self.levels)):
+            r0, r1 = self._rows[k - 1]
+            dim = null_space_update(qp.R[r0:r1], N, dim, RANK_TOL, self._W, self._Q, self._v,
+                                    N2)
+            N, N2 = N2, N
+            self.dims[k] = dim
+            if dim == 0:
+                break
+            r0, r1 = self._rows[k]
+            eps = 0.0 if k == last else LEVEL_PROXIMAL
+            m = level_problem(qp.R, qp.b, r0, r1, N, dim, x_out, self._C, d.l, d.u,
+                              k * LEVEL_SLACK, eps, self._screen, self._H, self._f, self._A,
+                              self._hi, self._lo, self._RN, self._res, self._Cx)
+            z, _, flag, _ = self._daqp.solve(
+                self._H[:dim * dim].reshape(dim, dim), self._f[:dim],
+                self._A[:m * dim].reshape(m, dim), self._hi[:m], self._lo[:m],
+                self._sense[:m], **DAQP_LEVEL)
+            if flag not in (1, 2) or not math.isfinite(np.add.reduce(z)):
+                self.failed[self.levels[k]] += 1
+                status = f'{self.levels[k]}:daqp:{flag}'
+                break
+            add_step(x_out, N, dim, z)
+        return QPResult(True, status, 0, time.perf_counter() - t0)
