@@ -4,7 +4,7 @@
 # (points: each point shifted by U(-0.05, 0.05) m per coordinate; shift: the whole path shifted
 # by one such draw, its shape kept). Lengths [m], T_tot [s]: a fast one (the local method has to
 # scale, s < 1) and a slow one (s about 1). Local method, nominal paths, s_mean at the fast /
-# slow T_tot: 0.15-0.65 / 0.82-1.0 with planar joint 1 at (0, 0, 2.55) m, 0.30-0.72 / 0.97-1.0
+# slow T_tot: 0.15-0.65 / 0.82-1.0 with planar joint 1 at (0, 0, 2.55) m, 0.29-0.69 / 0.98-1.0
 # with it at (-0.6, 0, 1.8) m (the geometry issue's candidate). Region of X1 / X2: x in
 # [0, 0.6], y in [-0.6, 0.2], z in [1.0, 1.6] m; every entry is reached by the static IK
 # (test/test_path_set.py).
