@@ -85,6 +85,23 @@ def test_mujoco_run_tracks_within_limits():
     assert not np.allclose(fb.log['q'], log['q'])   # the CLIK saw the measured TCP
 
 
+def test_a_run_ends_settle_after_rest_and_finishes():
+    """end='done' (default): the log stops settle after the first tick at rest after T_tot."""
+    from predictive_ik.evaluation.metrics import rest_tick
+    from predictive_ik.evaluation.pathset import path_set_file
+    res = run(RunSpec('line', 2.0, 'local', 0, path_file=str(path_set_file()), settle=0.1))
+    log, m = res.log, res.metrics
+    k_rest = rest_tick(log['sigma'], log['qd'], 2.0)
+    assert m['finished'] is True and k_rest is not None
+    assert m['ticks'] == k_rest + 1 + 100                 # rest, then 0.1 s of settling
+    assert m['t_finish'] == pytest.approx(log['t'][k_rest])
+    assert m['t_finish'] >= m['duration'] >= 2.0
+    assert m['e_max'] >= m['e_max_paper'] and m['limit_violations'] == 0
+    cut = run(RunSpec('line', 2.0, 'local', 0, path_file=str(path_set_file()), end='task',
+                      settle=0.0))
+    assert cut.metrics['finished'] is False and cut.metrics['completed'] is True
+
+
 def test_mujoco_run_rows_are_one_instant():
     """Row k of a MuJoCo run: tcp[k] and elbow_z[k] are FK(q_meas[k]) (issue 13: was k - 1)."""
     from predictive_ik.robot.kinematics import default_kinematics
