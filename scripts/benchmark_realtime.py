@@ -7,7 +7,7 @@ Usage (from the repository root)::
     .venv/bin/python scripts/benchmark_realtime.py [--duration 30] [--t-tot 2] [--no-stamped]
         [--executor events|single] [--probe-executor events|single] [--probe-nice N]
         [--cpus-sim LIST] [--cpus-ik LIST] [--cpus-probe LIST] [--rt-priority N]
-        [--probe-rt-priority N]
+        [--probe-rt-priority N] [--node-defaults] [--lock-memory]
 
 Run it under ``flock /tmp/bench.lock`` on a shared machine so that benchmarks never overlap.
 
@@ -15,13 +15,14 @@ Default scheduling (the best measured): both nodes under SCHED_FIFO priority 20 
 without CAP_SYS_NICE: normal scheduling, a warning), ik_node pinned alone to the last CPU,
 sim_node and the probe to the first, the probe under SCHED_FIFO 30 (above the nodes: its
 short callbacks preempt sim_node, so that its arrival times are not its own queueing; see
-PROBE_RT_PRIORITY). The nodes' own defaults are normal scheduling without pinning;
-``--rt-priority 0 --probe-rt-priority 0 --cpus-sim '' --cpus-ik '' --cpus-probe ''`` measures
-those. The IK tick stamps are the node's own timing, and the goal is judged on them.
+PROBE_RT_PRIORITY). The nodes' own defaults are the same (SCHED_FIFO 20, ik_node on the last
+CPU, sim_node on the first); ``--node-defaults`` passes them no scheduling flag at all, and
+``--rt-priority 0 --cpus-sim '' --cpus-ik ''`` measures normal scheduling. The IK tick
+stamps are the node's own timing, and the goal is judged on them.
 A resent Path is serialised once and restamped in its bytes (``path_cdr.restamp``).
 
 ``sim_node`` (real-time paced) and ``ik_node`` run as child processes; this process is the
-probe (a third process). It sends X1 (``send_path``'s sampling, TRANSIENT_LOCAL) and sends it
+probe (a third process). It sends X1 (``send_path``'s sampling) and sends it
 again, with fresh stamps, whenever the IK node's status says ``done`` or ``idle``, so that the
 robot moves during the whole window. Over ``--duration`` seconds it records the arrival times
 (system clock, ``time.time_ns()`` in the subscription callbacks, raw CDR: no deserialisation)
@@ -314,6 +315,11 @@ def main(argv=None) -> int:
                    help='SCHED_FIFO priority of sim_node and ik_node (their --rt-priority; '
                         '0 = normal scheduling; default '
                         '%(default)s)')
+    p.add_argument('--node-defaults', action='store_true',
+                   help='pass no scheduling flags to the nodes (their own defaults: '
+                        'SCHED_FIFO 20, pinned where there are spare CPUs); the probe keeps '
+                        'its settings')
+    p.add_argument('--lock-memory', action='store_true', help='the nodes lock their memory')
     for name in ('sim', 'ik', 'probe'):
         p.add_argument(f'--cpus-{name}', default=AUTO, metavar='LIST',
                        help=f'pin the {name} process to these CPUs (e.g. 1), "" = no pinning; '
@@ -351,9 +357,10 @@ def main(argv=None) -> int:
     from predictive_ik.ros.send_path import path_message, resolve_path, sample_path
 
     def node_argv(name, cpus):
-        return [executable(name), '--executor', args.executor] + (
-            ['--cpus', cpus] if cpus else []) + (
-            ['--rt-priority', str(args.rt_priority)] if args.rt_priority else [])
+        # the nodes default to SCHED_FIFO and auto pinning: pass every value, '' and 0 too
+        return [executable(name), '--executor', args.executor] + ([] if args.node_defaults else [
+            '--cpus', cpus, '--rt-priority', str(args.rt_priority)]) + (
+            ['--lock-memory'] if args.lock_memory else [])
 
     ik_args = node_argv('ik_node', args.cpus_ik) + ['--ros-args']
     if not args.no_stamped:

@@ -10,6 +10,7 @@ colcon"``).
 import os
 from pathlib import Path
 import tempfile
+import time
 from typing import List, Optional
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -47,11 +48,17 @@ class EchoPlant(Node):
     """An ideal robot: every 1 ms publishes joint_states = the last commanded (q, qd).
 
     ``paused`` stops the publications (stale state); ``override`` (a callable returning a
-    JointState or None) replaces the message.
+    JointState or None) replaces the message; ``offset`` [rad] is added to the published q.
+    With ``continuing``, a timer tick without a new command continues the last one at its
+    velocity over the wall time since the previous tick, as sim_node does over missed commands.
     """
 
-    def __init__(self, context, namespace, q0=HOME, period=1e-3):
+    def __init__(self, context, namespace, q0=HOME, period=1e-3, continuing=False):
         super().__init__('echo_plant', namespace=namespace, context=context)
+        self.continuing = continuing
+        self.offset = np.zeros(len(q0))
+        self._fresh = False
+        self._last_tick = None
         self.q = np.array(q0, dtype=float)
         self.qd = np.zeros(len(q0))
         self.paused = False
@@ -67,13 +74,19 @@ class EchoPlant(Node):
         self.commands.append(msg)
         self.q[:] = msg.positions
         self.qd[:] = msg.velocities
+        self._fresh = True
 
     def _on_timer(self):
+        now = time.monotonic()
+        if self.continuing and not self._fresh and self._last_tick is not None:
+            self.q += self.qd * (now - self._last_tick)
+        self._fresh, self._last_tick = False, now
         if self.paused:
             return
         msg = self.override() if self.override is not None else None
         if msg is None:
-            msg = arrays_to_joint_state(ROBOT.joints, self.q, self.qd, msg=self._msg)
+            msg = arrays_to_joint_state(ROBOT.joints, self.q + self.offset, self.qd,
+                                        msg=self._msg)
         self._pub.publish(msg)
 
 

@@ -50,12 +50,18 @@ class Loop:
         self.cmds = []
         self.f.measured(*self.meas, self.now)
 
-    def tick(self):
+    def tick(self, stall_ns=0):
+        """Run one tick, after a stall of the loop of ``stall_ns`` [ns].
+
+        During a stall the plant goes on with the last command at its velocity (as sim_node).
+        """
         f = self.f
-        self.now += T_NS
+        self.now += T_NS + stall_ns
+        if stall_ns:
+            self.meas = (self.meas[0] + self.meas[1] * stall_ns * 1e-9, self.meas[1])
         if self.feed:
             f.measured(self.meas[0] + self.offset, self.meas[1], self.now)
-        resume = f.supervise(self.now)
+        resume = f.supervise(self.now, T_NS + stall_ns)
         if resume is not None:
             rest = remaining_trajectory(resume[0], resume[1], 64)
             if rest is None:
@@ -122,30 +128,58 @@ def test_stale_state_brakes_then_the_path_resumes(kin):
     loop.feed = False
     assert loop.run_until(lambda: loop.f.state is State.STOPPING)
     assert loop.f.stale and loop.f.stop_records[-1]['reason'] == 'stale joint_states'
+    # s slowed down from state_timeout on, the brake came at state_brake_timeout
+    assert loop.f.state_gaps == 1 and loop.f.state_stops == 1
+    assert loop.f.ticks - loop.f.stop_records[-1]['ticks'] == 0
     assert loop.f.last_rejected[0] == 'joint_states'
     assert loop.run_until(lambda: loop.f.at_rest())
     assert loop.f.resume_pending is not None
     loop.feed = True
     assert loop.run_until(lambda: loop.f.state is State.DONE)
-    assert 'joint_states are back' in loop.f.events
+    assert any(e.startswith('joint_states are back after') for e in loop.f.events)
     assert any('resumed the interrupted path' in e for e in loop.f.events)
     assert np.linalg.norm(kin.tcp(loop.f.ctl.z[:, 0]) - end) < 1e-3
     loop.assert_safe()
 
 
-def test_drift_brakes_and_drops_the_path(kin):
+@pytest.mark.parametrize('offset, max_ticks', [(0.5, 3), (0.1, 260)])
+def test_large_or_sustained_drift_brakes_and_drops_the_path(kin, offset, max_ticks):
+    """A gap above drift_abort (0.25 rad) brakes at once; 0.1 rad after drift_time (0.2 s)."""
     loop = Loop(kin)
     main, _ = loop.line([0.0, 0.0, 0.0], t_tot=1.0)
     loop.f.adopt(main)
     assert loop.run_until(lambda: loop.f.ctl.cmd.sigma > 0.3)
-    loop.offset[4] = 0.2                    # a joint 0.2 rad from its reference
-    assert loop.run_until(lambda: loop.f.state is State.STOPPING, 10)
+    loop.offset[4] = offset                 # a joint this far from its reference [rad]
+    assert loop.run_until(lambda: loop.f.state is State.STOPPING, max_ticks)
     field, value, reason = loop.f.last_rejected
-    assert field == 'JointState.position[iiwa_3]' and 'drift_tolerance' in reason
+    assert field == 'JointState.position[iiwa_3]' and 'braking' in reason
+    assert loop.f.drift_stops == 1 and loop.f.stop_records[-1]['reason'] == 'drift'
     loop.offset[:] = 0.0
     assert loop.run_until(lambda: loop.f.state is State.IDLE)
     loop.run_until(lambda: False, 100)
     assert loop.f.state is State.IDLE and loop.f.resume_pending is None   # dropped
+    loop.assert_safe()
+
+
+@pytest.mark.parametrize('gap', ['states', 'ticks'])
+def test_a_30_ms_gap_is_ridden_through(kin, gap):
+    """30 ms without joint states, or a loop stalled 30 ms: s dips, the path is finished."""
+    loop = Loop(kin)
+    main, end = loop.line([0.0, 0.0, 0.0], length=0.2, t_tot=0.6)
+    loop.f.adopt(main)
+    assert loop.run_until(lambda: loop.f.ctl.cmd.sigma > 0.3)
+    if gap == 'states':
+        loop.feed = False
+        loop.run_until(lambda: False, 30)
+        loop.feed = True
+    else:
+        loop.tick(stall_ns=30 * T_NS)
+    assert loop.run_until(lambda: loop.f.state is State.DONE)
+    f = loop.f
+    assert _states(loop) == ['state tracking', 'state done'], list(f.events)
+    assert (f.state_gaps, f.tick_gaps) == ((1, 0) if gap == 'states' else (0, 1))
+    assert f.state_stops == 0 and f.drift_stops == 0
+    assert np.linalg.norm(kin.tcp(f.ctl.z[:, 0]) - end) < 1e-3
     loop.assert_safe()
 
 

@@ -6,6 +6,9 @@ start them, and a probe in this process checks topics, the parameter service, th
 thread, the ``~/stop`` service and a clean exit on SIGINT.
 """
 import os
+import shutil
+import subprocess
+import sys
 
 from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Path
@@ -45,6 +48,43 @@ def test_parse_cpus():
         parse_cpus('one')
     with pytest.raises(InputError, match='not available'):
         parse_cpus(str(max(allowed) + 1000))
+
+
+#: Run the snippet in a fresh interpreter: the real-time settings stay out of the test process.
+_RT_SNIPPET = (
+    'import os, sys; from predictive_ik.ros.runner import RT_PRIORITY, resolve_cpus, '
+    'set_rt_priority; ok = set_rt_priority(RT_PRIORITY, "ik_node"); '
+    'print(ok, os.sched_getscheduler(0) == os.SCHED_FIFO, resolve_cpus("auto", ok, "last"), '
+    'resolve_cpus("auto", ok, "first"), resolve_cpus("", ok, "last"))')
+
+
+def _rt_subprocess(prefix=()):
+    result = subprocess.run([*prefix, sys.executable, '-c', _RT_SNIPPET], capture_output=True,
+                            text=True, timeout=60)
+    assert result.returncode == 0, result.stderr
+    return result.stdout.strip(), result.stderr
+
+
+def test_real_time_by_default_where_permitted():
+    # SCHED_FIFO at RT_PRIORITY (this test runs as root here); pinned to a CPU of its own
+    out, err = _rt_subprocess()
+    allowed = sorted(os.sched_getaffinity(0))
+    if os.geteuid() != 0:
+        pytest.skip('needs CAP_SYS_NICE (root) to see real-time granted')
+    pins = ([allowed[-1]], [allowed[0]]) if len(allowed) > 1 else ([], [])
+    assert out == f'True True {pins[0]} {pins[1]} []', (out, err)
+    assert 'refused' not in err
+
+
+@pytest.mark.skipif(shutil.which('setpriv') is None, reason='needs util-linux setpriv')
+def test_refused_real_time_warns_once_and_runs_normally():
+    # a process without CAP_SYS_NICE and with rtprio limit 0: real refusal by the kernel
+    out, err = _rt_subprocess(['setpriv', '--inh-caps=-sys_nice', '--bounding-set=-sys_nice'])
+    assert out == 'False False [] [] []', (out, err)
+    lines = [line for line in err.splitlines() if 'refused' in line]
+    assert len(lines) == 1, err
+    assert 'ik_node' in lines[0] and 'CAP_SYS_NICE' in lines[0] and 'ulimit -r' in lines[0]
+    assert '--rt-priority 0' in lines[0] and 'normal priority' in lines[0]
 
 
 def test_bad_executor_and_priority():

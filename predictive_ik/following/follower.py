@@ -8,10 +8,20 @@ drift: braking or stopping along the path), ``done`` (end reached, holding).
   one from the reference state (``ctl.follow``) when moving; its approach, when the start is
   farther than ``approach_threshold``, is a separate trajectory, after which the controller
   follows the path from its current reference state.
-* Stale state: no valid joint state for ``state_timeout`` -> the reference brakes at the
-  acceleration limits (``ctl.hold``); the interrupted path resumes from where it stopped
-  when the state returns (:meth:`PathFollower.supervise` returns the resume job).
-* Drift: a measured/reference gap above ``drift_tolerance`` brakes and drops the path.
+* Joint-state gaps (no valid state for ``state_timeout``): while approaching or tracking, s
+  ramps down along the path at 1 / ik.stop_time (the TCP stays on the path, within the
+  limits); when the states return the ramp goes back up and the path goes on (a counted
+  ``state_gap``). A gap beyond ``state_brake_timeout`` brakes the reference at the
+  acceleration limits (``ctl.hold``, a ``state_stop``); the interrupted path resumes from where
+  it stopped when the state returns (:meth:`PathFollower.supervise` returns the resume job).
+* Drift: the measured/reference gap of joint j is expected within
+  ``tol_j = drift_tolerance + |qd_ref_j| (age + lost_j)``: ``age`` is the age of the newest
+  state (the measurement lags the reference by it), ``lost_j`` the time the loop itself lost in
+  a late tick (the robot's controller continued the last command meanwhile), decaying with
+  the time constant of the robot's position loop, 3 / (2 pi ``tracking_bandwidth``). A brief
+  excess slows s down as a state gap does (a counted ``drift_excess``); an excess that lasts
+  ``drift_time``, or a gap above ``drift_abort`` (a collision, a dead joint), brakes and drops
+  the path (``drift_stop``).
 * Stall of the timing law: s < STALL_SCALING for ``stall_warning_time`` while tracking gets one
   warning; the motion goes on.
 
@@ -38,6 +48,8 @@ END_SETTLE_TIME = 1.0
 #: (TCP held on the path) before braking in joint space (ctl.hold) [s]. Short: with s = 0
 #: the elbow-height task of the core still moves the arm in the null space.
 SETTLE_TIME = 0.2
+#: A tick whose period exceeds this multiple of T counts as a tick gap (the loop stalled) [-].
+TICK_GAP_FACTOR = 10.0
 #: Rejected inputs, events and stop records kept [-].
 HISTORY = 100
 NS_PER_S = 1_000_000_000
@@ -88,8 +100,9 @@ class PathFollower:
         kin: Kinematics of the robot (TCP of the reference and of the measured state).
         robot: RobotConfig (limits, joint names).
         params: live dict of the run-time parameters (approach_speed, approach_threshold,
-            max_start_distance, drift_tolerance, state_timeout, stall_warning_time); the
-            caller may change its values between ticks.
+            max_start_distance, drift_tolerance, drift_abort, drift_time, tracking_bandwidth,
+            state_timeout, state_brake_timeout, stall_warning_time); the caller may change
+            its values between ticks.
         log: a logger with info/warn/error(text or callable, throttle=0) (TickLogger in the
             node, :class:`RecordingLog` without ROS).
         build_approach: (tcp, start, params) -> approach trajectory or None.
@@ -125,6 +138,16 @@ class PathFollower:
         self.states_rejected = 0
         self.ticks = 0
         self._gap = np.zeros(n)
+        self._tol = np.zeros(n)
+        self._speed = np.zeros(n)
+        self._lost = np.zeros(n)          # decaying allowance of a late tick [s]
+        #: gap events (status): state gaps ridden through, state stops (braked), brief drift
+        #: excesses, drift stops, tick gaps (the loop stalled)
+        self.state_gaps = self.state_stops = self.drift_excess = self.drift_stops = 0
+        self.tick_gaps = 0
+        self._stale_braked = False
+        self._stale_since = 0
+        self._drift_ticks = 0
         self._settle_ticks = 0
         self._stall_ticks = 0
         self._reset_pending = False
@@ -273,54 +296,118 @@ class PathFollower:
             self.set_state(State.STOPPING, why, level)
 
     # ------------------------------------------------------------------ the 1 ms loop
-    def supervise(self, now_ns: int):
-        """Stale state, drift and phase changes; call before each ``ctl.step()``.
+    def supervise(self, now_ns: int, period_ns: int = 0):
+        """Joint-state gaps, drift and phase changes; call before each ``ctl.step()``.
+
+        Args:
+            now_ns: the tick's time [ns] (the clock of :meth:`measured`).
+            period_ns: time since the previous tick [ns] (0: unknown).
 
         Returns:
             (trajectory, sigma [s]) of an interrupted path to resume now (the caller prepares
             the rest of it and calls :meth:`adopt`), else None.
         """
-        ctl, p = self.ctl, self.params
+        ctl, p, T = self.ctl, self.params, self.T
         self.ticks += 1
+        speed = self._speed
+        np.abs(ctl.z[:, 1] if ctl.order >= 2 else ctl.cmd.qd, out=speed)
+        self._lost *= math.exp(-T * 2.0 * math.pi * p['tracking_bandwidth'] / 3.0)
+        if period_ns > TICK_GAP_FACTOR * T * NS_PER_S:
+            self.tick_gaps += 1
+            np.maximum(self._lost, period_ns / NS_PER_S - T, out=self._lost)
         age = (now_ns - self.state_ns) / NS_PER_S
+        slow = False
         if age > p['state_timeout']:
-            if not self.stale:
-                self.stale = True
-                self.reject('joint_states', f'{age:.4g} s old',
-                            f'no valid state for state_timeout = {p["state_timeout"]} s: '
-                            'braking')
-                if self.state in (State.APPROACH, State.TRACKING) and self.main is not None:
-                    sigma = ctl.cmd.sigma if self.state == State.TRACKING else 0.0
-                    self._resume = (getattr(self.main, 'exact', self.main), sigma)
-                if self.moving:
-                    self.record_stop('stale joint_states')
-                    ctl.hold()
-                    self.set_state(State.STOPPING, 'stale joint_states: braking at the '
-                                   'acceleration limits', 'warn')
+            slow = self._state_gap(age)
         elif self.stale:
-            self.stale = False
-            self.event('joint_states are back')
+            self.stale, self._stale_braked = False, False
+            self.event(f'joint_states are back after '
+                       f'{(now_ns - self._stale_since) / NS_PER_S + p["state_timeout"]:.3g} s')
         if not self.stale and self.state in (State.APPROACH, State.TRACKING):
-            self._check_drift()
+            slow = self._check_drift(age)
+        self._pace(slow)
         if self.state == State.TRACKING and not ctl.stop_requested \
                 and ctl.cmd.sigma < self.main.duration:       # not while settling at the end
             self._watch_stall()
         return self._advance()
 
-    def _check_drift(self) -> None:
-        ctl, tol = self.ctl, self.params['drift_tolerance']
-        np.subtract(self.q_meas, ctl.z[:, 0], out=self._gap)
-        np.abs(self._gap, out=self._gap)
-        if self._gap.max() > tol:
-            name, gap = first_far_joint(self.q_meas, ctl.z[:, 0], self.joint_names)
-            self.reject(f'JointState.position[{name}]',
-                        float(self.q_meas[self.joint_names.index(name)]),
-                        f'{gap:.4g} rad from the reference > drift_tolerance = {tol} rad: '
-                        'braking')
-            self.record_stop('drift')
+    def _state_gap(self, age: float) -> bool:
+        """Handle a stale state: slow down (returns True), brake beyond state_brake_timeout."""
+        ctl, p = self.ctl, self.params
+        if not self.stale:
+            self.stale, self._stale_since = True, self.state_ns + int(
+                p['state_timeout'] * NS_PER_S)
+            if self.moving:
+                self.state_gaps += 1
+                self.reject('joint_states', f'{age:.4g} s old',
+                            f'no valid state for state_timeout = {p["state_timeout"]} s: '
+                            'slowing down along the path')
+            else:
+                self.log.info(f'no valid joint_states for {age:.4g} s (at rest)', throttle=1.0)
+        if self.moving and not self._stale_braked and age > p['state_brake_timeout']:
+            self._stale_braked = True
+            self.state_stops += 1
+            if self.state in (State.APPROACH, State.TRACKING) and self.main is not None:
+                sigma = ctl.cmd.sigma if self.state == State.TRACKING else 0.0
+                self._resume = (getattr(self.main, 'exact', self.main), sigma)
+            self.reject('joint_states', f'{age:.4g} s old',
+                        f'no valid state for state_brake_timeout = '
+                        f'{p["state_brake_timeout"]} s: braking')
+            self.record_stop('stale joint_states')
             ctl.hold()
-            self._resume = None
-            self.set_state(State.STOPPING, 'measured state drifted from the reference', 'warn')
+            self.set_state(State.STOPPING, 'stale joint_states: braking at the acceleration '
+                           'limits', 'warn')
+        return self.state in (State.APPROACH, State.TRACKING)
+
+    def _check_drift(self, age: float) -> bool:
+        """Compare the measured gap with its expected bound; True = slow down (module doc)."""
+        ctl, p, gap, tol = self.ctl, self.params, self._gap, self._tol
+        np.subtract(self.q_meas, ctl.z[:, 0], out=gap)
+        np.abs(gap, out=gap)
+        np.add(self._lost, age, out=tol)
+        tol *= self._speed
+        tol += p['drift_tolerance']
+        worst = float(gap.max())
+        np.subtract(gap, tol, out=tol)
+        excess = float(tol.max())
+        if excess <= 0.0:
+            self._drift_ticks = 0
+            return False
+        self._drift_ticks += 1
+        sustained = self._drift_ticks * self.T >= p['drift_time']
+        if worst <= p['drift_abort'] and not sustained:
+            if self._drift_ticks == 1:
+                self.drift_excess += 1
+                name, value = first_far_joint(self.q_meas, ctl.z[:, 0], self.joint_names)
+                self.log.warn(f'measured {name} {value:.4g} rad from the reference, '
+                              f'{excess:.3g} rad over its expected gap: slowing down',
+                              throttle=1.0)
+            return True
+        name, value = first_far_joint(self.q_meas, ctl.z[:, 0], self.joint_names)
+        why = (f'> drift_abort = {p["drift_abort"]} rad' if worst > p['drift_abort'] else
+               f'over drift_tolerance = {p["drift_tolerance"]} rad + the expected lag for '
+               f'drift_time = {p["drift_time"]} s')
+        self.reject(f'JointState.position[{name}]',
+                    float(self.q_meas[self.joint_names.index(name)]),
+                    f'{value:.4g} rad from the reference {why}: braking')
+        self.drift_stops += 1
+        self._drift_ticks = 0
+        self.record_stop('drift')
+        ctl.hold()
+        self._resume = None
+        self.set_state(State.STOPPING, 'measured state drifted from the reference', 'warn')
+        return False
+
+    def _pace(self, slow: bool) -> None:
+        """Ramp the scaling cap down (slow) or back up at 1 / ik.stop_time [1/s]."""
+        ctl = self.ctl
+        if ctl.trajectory is None or ctl.stop_requested:
+            return
+        rate = self.T / ctl.cfg.stop_time
+        if slow:
+            ctl.s_cap = max(0.0, ctl.s_cap - rate)
+        elif ctl.s_cap < 1.0:
+            ctl.s_cap = min(1.0, ctl.s_cap + rate)
 
     def _advance(self):
         """Phase changes: approach -> tracking -> done, stopping -> idle, resume."""
@@ -416,7 +503,10 @@ class PathFollower:
                 'brakes': ctl.stats.brakes, 'stall_warnings': self.stall_warnings,
                 'joint_states_stale': self.stale, 'joint_states_rejected': self.states_rejected,
                 'rejected_inputs': len(self.rejections), 'last_rejected_field': field,
-                'last_rejected_value': value, 'last_rejected_reason': reason}
+                'last_rejected_value': value, 'last_rejected_reason': reason,
+                'state_gaps': self.state_gaps, 'state_stops': self.state_stops,
+                'drift_excess': self.drift_excess, 'drift_stops': self.drift_stops,
+                'tick_gaps': self.tick_gaps}
 
     @property
     def resume_pending(self) -> Optional[tuple]:

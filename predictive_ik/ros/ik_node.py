@@ -297,7 +297,7 @@ class IKNode(Node):
             self.trace.add(tt.TICK, t_ns, time.perf_counter_ns() - t_ns, flags | tt.F_NO_STATE,
                            period_ns)
             return
-        resume = f.supervise(now_ns)
+        resume = f.supervise(now_ns, period_ns)
         if resume is not None:
             self._jobs.queue('resume', resume, self._snapshot)
         try:

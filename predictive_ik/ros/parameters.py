@@ -66,8 +66,18 @@ IK_NODE = {
     'max_path_points': Spec(int, 10000, 'largest number of poses [-]', 2, 1_000_000),
     'max_spline_knots': Spec(int, 64, 'knots of the path spline [-]', 3, 5000),
     'reachability_samples': Spec(int, 3, 'interior points checked by static IK [-]', 0, 100),
-    'drift_tolerance': Spec(float, 0.05, 'largest measured - reference gap [rad]', 1e-4, 3.0),
-    'state_timeout': Spec(float, 0.02, 'joint_states older than this: stop [s]', 1e-3, 10.0),
+    'drift_tolerance': Spec(float, 0.05, 'measured - reference gap expected at rest, the '
+                            "robot loop's tracking error [rad]", 1e-4, 3.0),
+    'drift_abort': Spec(float, 0.25, 'a larger measured - reference gap brakes at once '
+                        '(collision, dead joint) [rad]', 1e-4, 6.0),
+    'drift_time': Spec(float, 0.2, 'a gap over its expected bound this long brakes; a shorter '
+                       'one slows s down [s]', 1e-3, 10.0),
+    'tracking_bandwidth': Spec(float, 4.0, "bandwidth of the robot's position loop: the lag "
+                               'after a late tick decays with 3 / (2 pi f) [Hz]', 0.01, 1000.0),
+    'state_timeout': Spec(float, 0.02, 'joint_states older than this: slow down along the '
+                          'path [s]', 1e-3, 10.0),
+    'state_brake_timeout': Spec(float, 0.1, 'joint_states older than this: brake at the '
+                                'acceleration limits, resume when back [s]', 1e-3, 10.0),
     'stall_warning_time': Spec(float, 2.0, 'warn once when s < 0.05 this long while tracking '
                                '(0: never) [s]', 0.0, 600.0),
     'publish_joint_trajectory': Spec(bool, False,

@@ -20,9 +20,16 @@ Executors (``--executor``, :func:`add_runtime_arguments`):
   section 2).
 
 ``MultiThreadedExecutor`` is not offered: it runs at 2-14 Hz in this rclpy (notes section 2).
-``--cpus`` pins the process to a set of CPUs (``os.sched_setaffinity``) and ``--rt-priority``
-puts it under SCHED_FIFO at that priority (needs CAP_SYS_NICE; refused -> a warning), both
-before ``rclpy.init`` so that the DDS threads inherit them. Threads doing long background work
+
+Real time by default (``ik_node``, ``sim_node``): ``--rt-priority`` (default
+:data:`RT_PRIORITY`) puts the process under SCHED_FIFO; refused (no CAP_SYS_NICE, no rtprio
+limit), it warns once, naming what to grant, and runs at normal priority; 0 turns it off.
+``--cpus auto`` (default) pins a real-time node to one CPU of its own when the process may
+use two or more (``ik_node`` the last, ``sim_node`` the first); under normal scheduling it
+does not pin (the kernel's load balancing then serves better than a CPU shared with other
+work); ``--cpus LIST`` pins as told, ``--cpus ''`` never. ``--lock-memory`` locks the
+process's pages (``mlockall``; off by default, see docs/realtime.md). All of it happens before
+``rclpy.init`` so that the DDS threads inherit it. Threads doing long background work
 (the IK node's path preparation) call :func:`normal_priority` first. The kernel's real-time
 throttling (``sched_rt_runtime_us``, 95 % by default) keeps a busy FIFO process from starving
 the rest of the machine.
@@ -34,7 +41,7 @@ import os
 import signal
 import sys
 import time
-from typing import Callable, List, Optional, Sequence
+from typing import Callable, List, Optional
 
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
@@ -91,16 +98,27 @@ def parse_cpus(text: str) -> List[int]:
 
 #: Highest SCHED_FIFO priority accepted on the command line (Linux range 1..99).
 RT_PRIORITY_MAX = 99
+#: Default SCHED_FIFO priority of ik_node and sim_node: above every normal process, below the
+#: kernel's own real-time threads (50) and ros2_control's controller_manager (50), as a
+#: motion generator feeding a controller should be. The benchmark measured 99.92-99.96 % of
+#: the IK ticks on time at 20 with pinning (docs/realtime.md).
+RT_PRIORITY = 20
+#: ``--cpus`` value that pins real-time nodes to a CPU of their own where there is one.
+AUTO_CPUS = 'auto'
+#: mlockall flags (sys/mman.h): MCL_CURRENT | MCL_FUTURE.
+MCL_CURRENT, MCL_FUTURE = 1, 2
 
 
-def set_rt_priority(priority: int) -> bool:
+def set_rt_priority(priority: int, prog: str = '') -> bool:
     """Put the calling thread (and the threads it creates later) under SCHED_FIFO.
 
     Args:
         priority: 1..RT_PRIORITY_MAX; 0 leaves the scheduling alone.
+        prog: name of the executable in the warning.
 
     Returns:
-        True when the policy was set; False when 0 or refused (a warning on stderr).
+        True when the policy was set; False when 0 or refused (one warning on stderr that
+        names what to grant).
 
     Raises:
         InputError: a priority outside 0..RT_PRIORITY_MAX.
@@ -112,9 +130,43 @@ def set_rt_priority(priority: int) -> bool:
     try:
         os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
     except (OSError, AttributeError) as exc:
-        print(f'--rt-priority {priority} refused ({exc}); normal scheduling', file=sys.stderr)
+        print(f'[WARN] {prog or "node"}: SCHED_FIFO priority {priority} refused '
+              f'({getattr(exc, "strerror", None) or exc}); running at normal priority. To '
+              f'grant it: CAP_SYS_NICE (e.g. sudo setcap cap_sys_nice+ep '
+              f'{os.path.realpath(sys.executable)}) or an rtprio limit (ulimit -r {priority}, '
+              f'or "<user> - rtprio {priority}" in /etc/security/limits.conf); --rt-priority 0 '
+              f'runs at normal priority without this warning.', file=sys.stderr, flush=True)
         return False
     return True
+
+
+def resolve_cpus(cpus, realtime: bool, role: str) -> List[int]:
+    """Return the CPUs to pin to: ``cpus`` as given, or the node's own CPU for "auto".
+
+    Auto pins only a real-time process (``realtime``) that may use two or more CPUs: to the
+    last allowed CPU for ``role = 'last'`` (ik_node), the first for ``'first'`` (sim_node).
+    """
+    if cpus != AUTO_CPUS:
+        return parse_cpus(cpus) if isinstance(cpus, str) else list(cpus)
+    allowed = sorted(os.sched_getaffinity(0))
+    if not realtime or len(allowed) < 2:
+        return []
+    return [allowed[-1] if role == 'last' else allowed[0]]
+
+
+def lock_memory(prog: str = '') -> bool:
+    """Lock the process's current and future pages in RAM (mlockall); False if refused."""
+    import ctypes
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        if libc.mlockall(MCL_CURRENT | MCL_FUTURE) == 0:
+            return True
+        err = os.strerror(ctypes.get_errno())
+    except (OSError, AttributeError) as exc:
+        err = str(exc)
+    print(f'[WARN] {prog or "node"}: --lock-memory refused ({err}); memory not locked (needs '
+          'CAP_IPC_LOCK or ulimit -l unlimited)', file=sys.stderr, flush=True)
+    return False
 
 
 def normal_priority() -> None:
@@ -149,26 +201,36 @@ def normal_priority_scope():
                 pass
 
 
-def add_runtime_arguments(parser: argparse.ArgumentParser,
-                          default_executor: str = EVENTS) -> argparse.ArgumentParser:
-    """Add ``--executor {events,single}``, ``--cpus LIST``, ``--rt-priority N``; return it."""
+def add_runtime_arguments(parser: argparse.ArgumentParser, default_executor: str = EVENTS,
+                          cpu_role: str = 'last') -> argparse.ArgumentParser:
+    """Add ``--executor``, ``--cpus``, ``--rt-priority``, ``--lock-memory``; return it.
+
+    ``cpu_role``: the CPU ``--cpus auto`` takes, 'last' (ik_node) or 'first' (sim_node).
+    """
+    parser.set_defaults(cpu_role=cpu_role)
     parser.add_argument('--executor', choices=EXECUTORS, default=default_executor,
                         help=f'rclpy executor (default {default_executor}): events = '
                              'rclpy.experimental.EventsExecutor (C++ loop, main thread), '
                              'single = SingleThreadedExecutor')
-    parser.add_argument('--cpus', default='', metavar='LIST',
-                        help='pin the process to these CPUs, e.g. 1 or 0,1 (default: no '
-                             'pinning, the kernel schedules)')
-    parser.add_argument('--rt-priority', type=int, default=0, metavar='N',
-                        help=f'SCHED_FIFO priority 1..{RT_PRIORITY_MAX} (needs CAP_SYS_NICE; '
-                             'default 0: normal scheduling)')
+    parser.add_argument('--cpus', default=AUTO_CPUS, metavar='LIST',
+                        help=f'pin the process to these CPUs, e.g. 1 or 0,1; "" = no pinning; '
+                             f'default {AUTO_CPUS}: under real-time scheduling and with two '
+                             f'or more CPUs, the {cpu_role} CPU')
+    parser.add_argument('--rt-priority', type=int, default=RT_PRIORITY, metavar='N',
+                        help=f'SCHED_FIFO priority 1..{RT_PRIORITY_MAX} (default %(default)s; '
+                             'needs CAP_SYS_NICE or an rtprio limit, refused: one warning and '
+                             'normal priority); 0 = normal scheduling')
+    parser.add_argument('--lock-memory', action='store_true',
+                        help='lock the process in RAM (mlockall; needs CAP_IPC_LOCK)')
     return parser
 
 
 def runtime_options(opts) -> dict:
     """Keyword arguments of :func:`run` from the options of :func:`add_runtime_arguments`."""
-    return dict(executor=opts.executor, cpus=parse_cpus(opts.cpus),
-                rt_priority=opts.rt_priority)
+    if opts.cpus != AUTO_CPUS:
+        parse_cpus(opts.cpus)                 # a malformed list fails before anything starts
+    return dict(executor=opts.executor, cpus=opts.cpus, rt_priority=opts.rt_priority,
+                lock=opts.lock_memory, cpu_role=opts.cpu_role)
 
 
 def message_class(msgtype: str):
@@ -238,7 +300,8 @@ class StopFlag:
 
 
 def run(make_node: Callable[[], object], args: Optional[List[str]] = None,
-        executor: str = SINGLE, cpus: Sequence[int] = (), rt_priority: int = 0) -> int:
+        executor: str = SINGLE, cpus=(), rt_priority: int = 0, lock: bool = False,
+        cpu_role: str = 'last') -> int:
     """Init rclpy with ``args``, build the node with ``make_node()``, spin until shutdown.
 
     Args:
@@ -246,15 +309,22 @@ def run(make_node: Callable[[], object], args: Optional[List[str]] = None,
             True ends the spin normally).
         args: command-line arguments (``sys.argv[1:]`` when None), ROS arguments included.
         executor: executor name, see :func:`make_executor`.
-        cpus: CPUs to pin the process to (empty: no pinning), see :func:`parse_cpus`.
+        cpus: CPUs to pin the process to (empty: no pinning), a list as :func:`parse_cpus`
+            reads, or :data:`AUTO_CPUS` (see :func:`resolve_cpus`).
         rt_priority: SCHED_FIFO priority (0: normal scheduling), see :func:`set_rt_priority`.
+        lock: lock the process's memory (:func:`lock_memory`).
+        cpu_role: the CPU of ``cpus = 'auto'``: 'last' or 'first'.
 
     Returns:
         Process exit code (0).
     """
+    prog = os.path.basename(sys.argv[0])
+    realtime = set_rt_priority(rt_priority, prog)
+    cpus = resolve_cpus(cpus, realtime, cpu_role)
     if cpus:
         os.sched_setaffinity(0, set(cpus))
-    set_rt_priority(rt_priority)
+    if lock:
+        lock_memory(prog)
     stop = StopFlag().install()
     rclpy.init(args=sys.argv if args is None else ['prog'] + list(args),
                signal_handler_options=SignalHandlerOptions.NO)

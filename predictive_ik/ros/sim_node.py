@@ -295,7 +295,7 @@ def build_parser() -> argparse.ArgumentParser:
     return add_runtime_arguments(argparse.ArgumentParser(
         prog='sim_node', description=__doc__.split('\n')[0],
         epilog='parameters: ' + ', '.join([*schema.COMMON, *schema.SIM_NODE, *(
-            f'sim.{name}' for name in schema.SIM_FIELDS)])))
+            f'sim.{name}' for name in schema.SIM_FIELDS)])), cpu_role='first')
 
 
 def main(args: Optional[Sequence[str]] = None) -> int:
