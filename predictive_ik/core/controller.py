@@ -101,7 +101,7 @@ class PredictiveIK:
         self.limits = JointLimits.from_config(robot, ik.viability_rho)
         self.m = ik.task_dim
         self.hierarchical = ik.formulation == 'hierarchical'
-        move_rate = self.bounds_move_rate and ik.order == 2
+        move_rate = self.bounds_move_rate and ik.order >= 2
         self.qp = PredictiveQP(self.horizon, self.limits, self.m, ik.secondary_task,
                                hierarchical=False, clik_scaled=ik.clik_scaled,
                                move_rate=move_rate)
@@ -147,7 +147,8 @@ class PredictiveIK:
         self._z_next = np.zeros((n, r))
         self._u_lo, self._u_hi = self.limits.lower[r], self.limits.upper[r]
         #: r = 2: the applied acceleration moves by at most qddd_max T a tick (MOVE_RATE)
-        self.move_rate = move_rate
+        self.move_rate = move_rate and r == 2    # the rate box; r = 3 bounds the jerk itself
+        self._first_move = move_rate
         self._delta_u = self.T * self.limits.upper[3]
         # the limit test of the next state (kernels.advance): max(C z - h) <= LIMIT_SLACK
         self._C_safe, self._h = self._safety_rows()
@@ -360,32 +361,33 @@ class PredictiveIK:
         self._task_terms(measured_tcp)
         qp = self.qp
         qp.update(self.z, self._Jm, self._v, self._ec, self._Jez, self._elbow_rate)
-        if self.move_rate:
-            qp.set_move_rate(self._u, self._delta_u)
-        ok = self._solve_qp()
-        if not ok and self.move_rate:      # the rate bound made it infeasible: full bounds
+        bounded = self._first_move
+        if bounded:
+            qp.set_first_move(self.z, self._u, self._delta_u if self.move_rate else None)
+        ok = self._solve_qp(folded=bounded)
+        if not ok and bounded:      # the first move's bounds made it infeasible: full bounds
             self.stats.rate_releases += 1
-            qp.release_move_rate()
-            ok = self._solve_qp()
+            qp.release_first_move()
+            ok = self._solve_qp(folded=False)
         if ok:
             self._plan_prev[:] = self.plan
             self.plan[:] = self.x[:qp.nu].reshape(self.horizon.c, self.n)
         self.stats.statuses[self.cmd.status] = self.stats.statuses.get(self.cmd.status, 0) + 1
         return ok
 
-    def _solve_qp(self) -> bool:
+    def _solve_qp(self, folded: bool) -> bool:
         qp, s_cap = self.qp, self.s_cap
         if self.hierarchical:
-            return self._solve_hierarchical(s_cap)
+            return self._solve_hierarchical(s_cap, folded)
         qp.set_scaling_cap(s_cap)
         qp.weighted_cost()
         res = self.backend.solve(self.x, update_a=False)
         self.cmd.status = res.status
         return res.ok
 
-    def _solve_hierarchical(self, s_cap: float) -> bool:
+    def _solve_hierarchical(self, s_cap: float, folded: bool) -> bool:
         """(20) by the null-space hierarchy (core/hierarchy.py); False if the task level fails."""
         self.qp.set_scaling_cap(s_cap)
-        res = self.hierarchy.solve(self.x)
+        res = self.hierarchy.solve(self.x, folded)
         self.cmd.status = res.status
         return res.ok

@@ -54,12 +54,8 @@ class PredictiveQP:
         secondary: 'elbow_height', 'joint_range', 'minimum_norm' or 'none'.
         hierarchical: append lock rows for the lexicographic form (20).
         clik_scaled: K e_c inside X' and scaled by s as (19) (else added unscaled).
-        move_rate: r = 2 with the first move's rate bounded (``set_move_rate``): the velocity
-            bounds of (22) and (26) past tau_1 keep qdd_max^2 / (2 qddd_max) of headroom, the
-            velocity gained while the bounded move ramps from qdd_max down to 0, so that the
-            plan never reaches a velocity bound faster than the move can ease off (measured
-            without it: u_1 at +-12 rad/s^2 met the velocity bound at tau_1 and the box had
-            to be released, 10-15 ticks a fast run).
+        move_rate: the caller bounds the first move with ``set_first_move`` every tick
+            (r = 2: its rate; r = 2 and 3: the velocity ramp at tau_1).
     """
 
     def __init__(self, horizon: Horizon, limits: JointLimits, task_dim: int, secondary: str,
@@ -154,8 +150,13 @@ class PredictiveQP:
         # the first move's box, views for set_move_rate (r-th derivative bounds of (22))
         self._u1_lo, self._u1_hi = self.data.l[:n], self.data.u[:n]
         self._in_lo, self._in_hi = limits.lower[r].copy(), limits.upper[r].copy()
-        self._inv_2j = 0.5 / limits.upper[3]
-        self._ramp_rows, self._ramp_coef = self._first_instant_rows(move_rate)
+        self._zero_n = np.zeros(n)
+        #: d a(tau_1) / d u_1: 1 at r = 2 (u_1 is the acceleration), T at r = 3
+        self._ramp_gain = 1.0 if r == 2 else float(h.tbar[0])
+        self._ramp_rows, self._ramp_coef, self._ramp_inv_2j = self._first_instant_rows(
+            move_rate, 0.5 / limits.upper[3])
+        #: rows of (22)/(26) that set_first_move folds into the box of u_1 (implied by it)
+        self.folded_rows = self._ramp_rows
         s0 = self._row_d[0]
         self._l_d = self.data.l[s0:s0 + r * p * n].reshape(r, p, n)
         self._u_d = self.data.u[s0:s0 + r * p * n].reshape(r, p, n)
@@ -173,11 +174,13 @@ class PredictiveQP:
         # work buffers
         self._free = np.zeros((r + 1, p, n))             # L_d z0 for each d, per instant
         self._tmp_pn = np.zeros((p, n))
-        margin = np.full((r, n), BOUND_MARGIN)
+        margin = np.full((r, p, n), BOUND_MARGIN)
         if r == 3:   # with jerk as input, braking needs qdd^2 / (2 qddd) of velocity headroom
-            margin[1] += limits.upper[2] ** 2 / (2.0 * limits.upper[3])
-        self._lo_d = (limits.lower[:r] + margin)[:, None, :]
-        self._hi_d = (limits.upper[:r] - margin)[:, None, :]
+            # past tau_1, the largest; at tau_1 the state's own (set_first_move)
+            margin[1, 1 if self._ramp_rows.size else 0:] += \
+                limits.upper[2] ** 2 / (2.0 * limits.upper[3])
+        self._lo_d = limits.lower[:r][:, None, :] + margin
+        self._hi_d = limits.upper[:r][:, None, :] - margin
         self._cost_cache = {}      # hierarchical levels: (row weights, constant part of P)
         self._neg_qd_free = np.zeros((p, n))     # kernel work: qd_free
         self._affine_bounds()
@@ -350,49 +353,60 @@ class PredictiveQP:
         self._cl_flat, self._cu_flat = self._cl.reshape(-1), self._cu.reshape(-1)
         self._l_flat, self._u_flat = self._l_aff.reshape(-1), self._u_aff.reshape(-1)
 
-    def set_move_rate(self, u_prev: np.ndarray, delta: np.ndarray) -> None:
-        """Bound the applied move by the last one: |u_1 - u_prev| <= delta, inside (22) (r = 2).
+    def set_first_move(self, z0: np.ndarray, u_prev: np.ndarray, delta) -> None:
+        """Bound the first move u_1 for this tick (call it after ``update``).
 
-        u_prev lies inside the input bounds (it was applied), so the box is never empty. Call
-        it after ``update``, which rewrites the bounds of (22) and (26).
-
-        The rows of (22) (velocity) and (26) at tau_1 then also keep the velocity the move
-        gains while it eases off to 0 at the rate bound, u_1^2 / (2 qddd_max):
-        c u_1 + max(u_1, 0)^2 / (2 qddd) <= h becomes a bound on u_1 (kernels.ramp_bounds).
-        With it, qd + qdd^2 / (2 qddd) <= Qd is invariant under the rate bound, and a
-        velocity bound is never met at full acceleration (measured without it: 10-15 ticks
-        of a fast run released the box to brake at a velocity bound).
+        * r = 2 with ``move_rate``: |u_1 - u_prev| <= delta within the input bounds of (22).
+          u_prev lies inside those (it was applied), so the box is never empty.
+        * The rows of (22) (velocity) and (26) at tau_1 keep the velocity gained while the
+          acceleration a(tau_1) eases off to 0 at the jerk bound j = qddd_max:
+          qd(tau_1) + max(a, 0)^2 / (2 j) <= Qd (and likewise below), a bound on u_1
+          (kernels.ramp_bounds), with a = u_1 at r = 2 and a = qdd0 + T u_1 at r = 3. So
+          qd + qdd^2 / (2 j) <= Qd is invariant, and a velocity bound is never met at an
+          acceleration the rate bound cannot take back in time (measured without it: 10-30
+          ticks of a fast run released the box at a velocity bound; at r = 3 the task level
+          was infeasible on 50-58 ticks of X1 and the robot braked).
         """
-        np.subtract(u_prev, delta, out=self._u1_lo)
-        np.maximum(self._u1_lo, self._in_lo, out=self._u1_lo)
-        np.add(u_prev, delta, out=self._u1_hi)
-        np.minimum(self._u1_hi, self._in_hi, out=self._u1_hi)
+        if self.r == 2 and delta is not None:
+            np.subtract(u_prev, delta, out=self._u1_lo)
+            np.maximum(self._u1_lo, self._in_lo, out=self._u1_lo)
+            np.add(u_prev, delta, out=self._u1_hi)
+            np.minimum(self._u1_hi, self._in_hi, out=self._u1_hi)
+        else:
+            self._u1_lo[:] = self._in_lo
+            self._u1_hi[:] = self._in_hi
         if self._ramp_rows.size:
+            a0 = z0[:, 2] if self.r == 3 else self._zero_n
             kernels.ramp_bounds(self.data.l, self.data.u, self._ramp_rows, self._ramp_coef,
-                                self._inv_2j, self._u1_lo, self._u1_hi)
+                                self._ramp_inv_2j, a0, self._ramp_gain, self._u1_lo,
+                                self._u1_hi)
 
-    def _first_instant_rows(self, move_rate: bool):
-        """Rows of (22) (d = 1) and (26) at tau_1 that act on u_1 of one joint only.
+    def _first_instant_rows(self, ramp: bool, inv_2j: np.ndarray):
+        """Rows of (22) and (26) at tau_1 that act on u_1 of one joint only.
 
-        Returns (rows (k, ) joint-major index array, coef (k, )): row rows[k] reads
-        coef[k] u_1,j in [l, u] for the joint j = k % n (empty unless move_rate and r = 2).
+        Returns (rows, coef, inv): row rows[k] reads coef[k] u_1,j in [l, u] for the joint
+        j = k % n; inv[k] is 1 / (2 qddd_j) on the velocity rows (d = 1 and (26), with the
+        ramp) and 0 on the position rows (d = 0). Empty unless ramp and r >= 2.
         """
         n = self.n
-        if not move_rate or self.r != 2:
-            return np.zeros(0, dtype=np.intp), np.zeros(0)
-        starts = [self._row_d[1]] + [s0 for s0, *_ in self._row_via]
-        rows, coef = [], []
-        for s0 in starts:
+        none = np.zeros(0, dtype=np.intp), np.zeros(0), np.zeros(0)
+        if not ramp or self.r < 2:
+            return none
+        starts = [(self._row_d[0], False), (self._row_d[1], True)] + [
+            (s0, True) for s0, *_ in self._row_via]
+        rows, coef, inv = [], [], []
+        for s0, velocity in starts:
             for j in range(n):
                 a = self.data.A[s0 + j]
                 if np.count_nonzero(a) != 1 or a[j] <= 0.0:
-                    return np.zeros(0, dtype=np.intp), np.zeros(0)
+                    return none
                 rows.append(s0 + j)
                 coef.append(a[j])
-        return np.array(rows, dtype=np.intp), np.array(coef)
+                inv.append(inv_2j[j] if velocity else 0.0)
+        return np.array(rows, dtype=np.intp), np.array(coef), np.array(inv)
 
-    def release_move_rate(self) -> None:
-        """Give the first move its full input bounds back (22)."""
+    def release_first_move(self) -> None:
+        """Give the first move its full input bounds back (22), without the ramp."""
         self._u1_lo[:] = self._in_lo
         self._u1_hi[:] = self._in_hi
 

@@ -26,6 +26,7 @@ import time
 
 from numba import njit
 import numpy as np
+import scipy.sparse as sp
 
 from predictive_ik.core.qp import QPResult
 
@@ -41,6 +42,12 @@ ZERO_ROW = 1e-9
 RANK_TOL = 1e-10
 #: DAQP settings of the later levels (stateless, cold-started: no history).
 DAQP_LEVEL = {'iter_limit': 2000, 'primal_tol': 1e-9}
+#: Retries of a later level DAQP declared infeasible although z = 0 is feasible: a degenerate
+#: set of active rows (measured: 13 rows of rank 12 tight at z = 0 in 15 dimensions, about
+#: one level in 2000 ticks). First DAQP's proximal iterations, then the bounds relaxed by
+#: DEGENERATE_SLACK more (the QP's bounds lie BOUND_MARGIN = 1e-6 inside the limits).
+RETRY = ({}, {'eps_prox': 1e-6}, {})
+DEGENERATE_SLACK = 1e-6
 
 
 @njit(cache=True, nogil=True)
@@ -108,13 +115,13 @@ def null_space_update(Rp, N, d, tol, W, Q, v, N_out):
 
 
 @njit(cache=True, nogil=True)
-def level_problem(R, b, r0, r1, N, d, x, C, lo_c, hi_c, slack, eps, screen, H, f, A, hi, lo,
-                  RN, res, Cx):
+def level_problem(R, b, r0, r1, N, d, x, c_ptr, c_col, c_val, lo_c, hi_c, slack, eps, screen, H,
+                  f, A, hi, lo, RN, res):
     """Write level [r0, r1) of R as a QP in z (module doc); returns the number of rows kept.
 
     H (d x d, flat) = RN' RN + eps I, f = RN' (R x - b), with RN = R[r0:r1] N[:, :d]; the
-    rows i of C with screen[i] whose C_i N is not zero go to A (m x d, flat), with the bounds
-    lo_c - C x - slack and hi_c - C x + slack.
+    rows i of C (CSR: c_ptr, c_col, c_val) with screen[i] whose C_i N is not zero go to A
+    (m x d, flat), with the bounds lo_c - C_i x - slack and hi_c - C_i x + slack.
     """
     nr = r1 - r0
     nv = N.shape[0]
@@ -142,25 +149,23 @@ def level_problem(R, b, r0, r1, N, d, x, C, lo_c, hi_c, slack, eps, screen, H, f
             H[i * d + j] = acc
             H[j * d + i] = acc
     m = 0
-    nc = C.shape[0]
-    for i in range(nc):
+    for i in range(screen.shape[0]):
         if not screen[i]:
             continue
-        acc = 0.0
-        for k in range(nv):
-            acc += C[i, k] * x[k]
-        Cx[i] = acc
+        cx = 0.0
+        for e in range(c_ptr[i], c_ptr[i + 1]):
+            cx += c_val[e] * x[c_col[e]]
         norm2 = 0.0
         for c in range(d):
             acc = 0.0
-            for k in range(nv):
-                acc += C[i, k] * N[k, c]
+            for e in range(c_ptr[i], c_ptr[i + 1]):
+                acc += c_val[e] * N[c_col[e], c]
             A[m * d + c] = acc
             norm2 += acc * acc
         if norm2 <= ZERO_ROW * ZERO_ROW:
             continue
-        hi[m] = min(hi_c[i] - Cx[i] + slack, 1e30)
-        lo[m] = max(lo_c[i] - Cx[i] - slack, -1e30)
+        hi[m] = min(hi_c[i] - cx + slack, 1e30)
+        lo[m] = max(lo_c[i] - cx - slack, -1e30)
         m += 1
     return m
 
@@ -207,6 +212,8 @@ class NullSpaceHierarchy:
         nv, nc = qp.nv, qp.n_fixed
         self.nv, self.nc = nv, nc
         self._C = np.ascontiguousarray(d.A[:nc])          # box and (22)/(26): constant values
+        csr = sp.csr_matrix(self._C)                        # kron-structured: few per row
+        self._c_ptr, self._c_col, self._c_val = csr.indptr, csr.indices, csr.data
         self._rows = [(qp.level_rows[lv].start, qp.level_rows[lv].stop) for lv in self.levels]
         r_max = max(r1 - r0 for r0, r1 in self._rows)
         G, box_lo, box_hi = self._C[nv:], d.l[:nv].copy(), d.u[:nv].copy()
@@ -228,14 +235,19 @@ class NullSpaceHierarchy:
         self._sense = np.zeros(nc, dtype=np.int32)
         self._RN = np.zeros((r_max, nv))
         self._res = np.zeros(r_max)
-        self._Cx = np.zeros(nc)
         self._eye = np.eye(nv)
         #: per level: ticks solved, ticks whose level failed (the earlier levels' x is kept)
         self.failed = {lv: 0 for lv in self.levels}
+        #: later levels solved again with DAQP's proximal iterations
+        self.retries = 0
         self.dims = [nv] * len(self.levels)
 
-    def solve(self, x_out: np.ndarray) -> QPResult:
+    def solve(self, x_out: np.ndarray, folded: bool = False) -> QPResult:
         """Solve the levels in order; x_out gets the last level's solution.
+
+        folded: qp.set_first_move bounded u_1 this tick, so the rows qp.folded_rows are
+        implied by the box and left out of the later levels (they are parallel to it, a
+        degenerate set for DAQP).
 
         Returns ok False only when level 1 fails. A later level that fails (never seen on
         the path set) leaves x at the levels above, which meet every bound; its name is in
@@ -250,11 +262,14 @@ class NullSpaceHierarchy:
             return QPResult(False, f'{self.levels[0]}:{res.status}', res.iterations,
                             time.perf_counter() - t0)
         binding_rows(self._reach_hi, self._reach_lo, d.u, d.l, self.nv, self._screen)
+        if folded:
+            self._screen[qp.folded_rows] = False
         N, N2 = self._N, self._N2
         N[:] = self._eye
         dim = self.nv
         status = 'ok'
         last = len(self.levels) - 1
+        slack = 0.0
         for k in range(1, len(self.levels)):
             r0, r1 = self._rows[k - 1]
             dim = null_space_update(qp.R[r0:r1], N, dim, RANK_TOL, self._W, self._Q, self._v,
@@ -265,13 +280,23 @@ class NullSpaceHierarchy:
                 break
             r0, r1 = self._rows[k]
             eps = 0.0 if k == last else LEVEL_PROXIMAL
-            m = level_problem(qp.R, qp.b, r0, r1, N, dim, x_out, self._C, d.l, d.u,
-                              k * LEVEL_SLACK, eps, self._screen, self._H, self._f, self._A,
-                              self._hi, self._lo, self._RN, self._res, self._Cx)
-            z, _, flag, _ = self._daqp.solve(
-                self._H[:dim * dim].reshape(dim, dim), self._f[:dim],
-                self._A[:m * dim].reshape(m, dim), self._hi[:m], self._lo[:m],
-                self._sense[:m], **DAQP_LEVEL)
+            slack += LEVEL_SLACK
+            flag, z = 0, None
+            for attempt in range(3):    # as is; DAQP's proximal iterations; relaxed bounds
+                if attempt == 2:
+                    slack += DEGENERATE_SLACK
+                if attempt != 1:
+                    m = level_problem(qp.R, qp.b, r0, r1, N, dim, x_out, self._c_ptr,
+                                      self._c_col, self._c_val, d.l, d.u, slack, eps,
+                                      self._screen, self._H, self._f, self._A, self._hi,
+                                      self._lo, self._RN, self._res)
+                z, _, flag, _ = self._daqp.solve(
+                    self._H[:dim * dim].reshape(dim, dim), self._f[:dim],
+                    self._A[:m * dim].reshape(m, dim), self._hi[:m], self._lo[:m],
+                    self._sense[:m], **DAQP_LEVEL, **RETRY[attempt])
+                if flag in (1, 2):
+                    break
+                self.retries += 1
             if flag not in (1, 2) or not math.isfinite(np.add.reduce(z)):
                 self.failed[self.levels[k]] += 1
                 status = f'{self.levels[k]}:daqp:{flag}'

@@ -203,33 +203,41 @@ def lock_box(x, start, stop, tol, lo, hi):
 
 
 @njit(**JIT)
-def ramp_bounds(lo, hi, rows, coef, inv_2j, u1_lo, u1_hi):
+def _ramp_top(h, c, a0, g, inv_2j):
+    """Largest u with c u + max(a0 + g u, 0)^2 inv_2j <= h (c, g > 0); -inf if none."""
+    u = h / c
+    if inv_2j == 0.0 or a0 + g * u <= 0.0:
+        return u                      # the quadratic term is inactive there
+    # w = a0 + g u > 0: inv_2j w^2 + (c / g) w - (h + c a0 / g) = 0, the positive root
+    rhs = h + c * a0 / g
+    if rhs < 0.0:
+        return -np.inf
+    bb = c / g
+    w = 2.0 * rhs / (bb + np.sqrt(bb * bb + 4.0 * inv_2j * rhs))
+    return (w - a0) / g
+
+
+@njit(**JIT)
+def ramp_bounds(lo, hi, rows, coef, inv_2j, a0, gain, u1_lo, u1_hi):
     """Fold the rows at tau_1 with the ramp into the bounds of u_1.
 
-    c u + max(u, 0)^2 / (2 j) <= hi[row] and c u - min(u, 0)^2 / (2 j) >= lo[row] bound u_1
-    of joint k % n (rows[k], coef[k] = c > 0; inv_2j[j] = 1 / (2 j)).
-
-    Solves a u^2 + c u = h for u >= 0 (a = 1 / (2 j)): u = 2 h / (c + sqrt(c^2 + 4 a h)), and
-    u = h / c when h < 0 (the linear branch); likewise below.
+    Row rows[k] (joint j = k % n) reads c u_1 in [lo, hi] with c = coef[k] > 0; with the
+    acceleration a = a0[j] + gain u_1 at tau_1 it becomes
+    c u_1 + max(a, 0)^2 / (2 qddd_j) <= hi and c u_1 - min(a, 0)^2 / (2 qddd_j) >= lo
+    (inv_2j[k] = 1 / (2 qddd_j), 0 for a row without the ramp), i.e. u_1 <= top and
+    u_1 >= bot (_ramp_top, mirrored).
     """
     n = u1_lo.shape[0]
     for k in range(rows.shape[0]):
         j = k % n
         c = coef[k]
-        a = inv_2j[j]
         h = hi[rows[k]]
         if h < np.inf:
-            if h >= 0.0:
-                top = 2.0 * h / (c + np.sqrt(c * c + 4.0 * a * h))
-            else:
-                top = h / c
+            top = _ramp_top(h, c, a0[j], gain, inv_2j[k])
             if top < u1_hi[j]:
                 u1_hi[j] = top
         g = -lo[rows[k]]
         if g < np.inf:
-            if g >= 0.0:
-                bot = -2.0 * g / (c + np.sqrt(c * c + 4.0 * a * g))
-            else:
-                bot = -g / c
+            bot = -_ramp_top(g, c, -a0[j], gain, inv_2j[k])
             if bot > u1_lo[j]:
                 u1_lo[j] = bot

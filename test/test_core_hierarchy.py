@@ -1,0 +1,136 @@
+"""The lexicographic form (20) by the null-space hierarchy: optimal level by level, feasible."""
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from scipy.optimize import lsq_linear
+
+from predictive_ik import load_config
+from predictive_ik.core import make_controller, run_closed_loop
+from predictive_ik.core.hierarchy import null_space_update, RANK_TOL
+from predictive_ik.paths import distance_to_path, path_x1, Trajectory
+from predictive_ik.robot.kinematics import default_kinematics
+from predictive_ik.robot.static_ik import static_ik
+
+CFG = load_config().with_ik(formulation='hierarchical')
+LEVELS = ('task', 'scaling', 'secondary', 'smoothing')
+
+
+@pytest.fixture(scope='module')
+def kin():
+    return default_kinematics(CFG)
+
+
+@pytest.fixture(scope='module')
+def q_x1(kin):
+    return static_ik(kin, CFG.robot, path_x1().start)
+
+
+def test_null_space_update_against_svd():
+    """N' spans {z : R N z = 0} (orthonormal), for a full-rank and a rank-deficient R."""
+    rng = np.random.default_rng(3)
+    nv, d = 12, 12
+    N = np.eye(nv)
+    for R in (rng.normal(size=(4, nv)), np.vstack([rng.normal(size=(2, nv))] * 2)):
+        W, Q, v, out = np.zeros((nv, 4)), np.zeros((nv, nv)), np.zeros(nv), np.zeros((nv, nv))
+        dn = null_space_update(R, N, d, RANK_TOL, W, Q, v, out)
+        rank = np.linalg.matrix_rank(R)
+        assert dn == nv - rank
+        basis = out[:, :dn]
+        np.testing.assert_allclose(R @ basis, 0.0, atol=1e-12)
+        np.testing.assert_allclose(basis.T @ basis, np.eye(dn), atol=1e-12)
+
+
+def _kkt_gap(qp, x, level, earlier, active_tol=1e-6):
+    """Relative KKT residual of ``level`` at x, the earlier levels' rows held (brute force).
+
+    Level k is optimal at x over {bounds, R_j x fixed for the earlier j} iff its gradient
+    g = R_k' (R_k x - b_k) is -(sum of lambda_i a_i over the active rows, with the sign of
+    their side) - sum R_j' mu_j. The multipliers are fitted by bounded least squares
+    (scipy.optimize.lsq_linear); the return value is |M theta + g| / |R_k|, in the units of
+    the level's residual (0: optimal).
+    """
+    d, nc = qp.data, qp.n_fixed
+    A, lo, hi = d.A[:nc], d.l[:nc], d.u[:nc]
+    Ax = A @ x
+    scale = np.maximum(np.linalg.norm(A, axis=1), 1e-12)
+    up = (hi - Ax) / scale <= active_tol
+    dn = (Ax - lo) / scale <= active_tol
+    R, b = qp.R[qp.level_rows[level]], qp.b[qp.level_rows[level]]
+    g = R.T @ (R @ x - b)
+    locks = [qp.R[qp.level_rows[e]] for e in earlier]
+    M = np.hstack([A[up].T, A[dn].T] + [r.T for r in locks])
+    n_up, n_dn = int(up.sum()), int(dn.sum())
+    low = np.concatenate([np.zeros(n_up), np.full(n_dn, -np.inf),
+                          np.full(M.shape[1] - n_up - n_dn, -np.inf)])
+    high = np.concatenate([np.full(n_up, np.inf), np.zeros(n_dn),
+                           np.full(M.shape[1] - n_up - n_dn, np.inf)])
+    fit = lsq_linear(M, -g, bounds=(low, high), method='bvls', tol=1e-14)
+    return np.linalg.norm(M @ fit.x + g) / np.linalg.norm(R, 2)
+
+
+def test_levels_are_lexicographically_optimal(kin, q_x1):
+    """On ticks of X1 at 1 s, x meets the bounds and every level meets its KKT conditions.
+
+    The conditions of level k are those of its QP over the bounds with the rows of the
+    levels above held (_kkt_gap). The proximal term of the rank-deficient levels
+    (LEVEL_PROXIMAL) leaves a gap on the scaling and secondary levels (measured 3.6e-5 to
+    3.6e-3 in their residuals' units); the task and the last level are exact (< 1e-6).
+    """
+    ctl = make_controller(kin, CFG.robot, CFG.ik, CFG.solver)
+    ctl.start(Trajectory(path_x1(), 1.0), q_x1)
+    gaps = []
+    for k in range(600):
+        ctl.step()
+        if k % 150 != 149:
+            continue
+        qp, x = ctl.qp, ctl.x
+        assert ctl.cmd.status == 'ok', ctl.cmd.status
+        d = qp.data
+        Ax = d.A[:qp.n_fixed] @ x
+        assert np.all(Ax <= d.u[:qp.n_fixed] + 1e-7) and np.all(Ax >= d.l[:qp.n_fixed] - 1e-7)
+        for j, level in enumerate(LEVELS):
+            gaps.append((k, level, _kkt_gap(qp, x, level, LEVELS[:j])))
+    assert len(gaps) == 16
+    exact = [g for _, level, g in gaps if level in ('task', 'smoothing')]
+    proximal = [g for _, level, g in gaps if level in ('scaling', 'secondary')]
+    assert max(exact) < 1e-6, gaps
+    assert max(proximal) < 1e-2, gaps
+
+
+@pytest.mark.parametrize('t_tot', [1.0, 2.0])
+def test_no_failed_level_and_history_free(kin, q_x1, t_tot):
+    """X1, fast and slow: levels hardly ever fail, and a cold first level gives the same run.
+
+    Before the null-space hierarchy, 17-78 % of the ticks had a failed level, and changing
+    only the first level's warm start moved X1 1 s e_max from 1.30e-4 to 2.46e-4 m.
+    """
+    runs = []
+    for cold in (False, True):
+        ctl = make_controller(kin, CFG.robot, CFG.ik, CFG.solver)
+        if cold:    # the first level's DAQP without its dual warm start
+            first = ctl.hierarchy.first
+            solve = first.solve
+
+            def cold_solve(x, update_a=True, _b=first, _s=solve):
+                _b._warm = False
+                return _s(x, update_a)
+            first.solve = cold_solve
+        log = run_closed_loop(ctl, Trajectory(path_x1(), t_tot), q_x1, t_max=8.0)
+        assert ctl.done
+        # measured 0-2 failed levels in 3000-5000 ticks (a degenerate active set that DAQP's
+        # retries did not solve; the tick keeps the levels above, within every bound)
+        assert sum(ctl.hierarchy.failed.values()) <= 1e-3 * ctl.stats.ticks, \
+            ctl.hierarchy.failed
+        assert ctl.stats.failures <= 1e-3 * ctl.stats.ticks
+        runs.append(distance_to_path(path_x1(), log.tcp).max())
+    assert abs(runs[0] - runs[1]) <= 0.05 * runs[0], runs
+
+
+def test_osqp_first_level_runs(kin, q_x1):
+    """The first level may use OSQP (solver.backend); the later ones are DAQP's."""
+    cfg = replace(CFG.solver, backend='osqp', time_limit=0.0)
+    ctl = make_controller(kin, CFG.robot, CFG.ik, cfg)
+    log = run_closed_loop(ctl, Trajectory(path_x1(), 4.0), q_x1, t_max=0.3)
+    assert np.all(np.isfinite(log.q))
+    assert np.all(np.abs(log.qdd) <= CFG.robot.qdd_max + 1e-6)
