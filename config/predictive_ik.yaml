@@ -14,8 +14,9 @@ predictive_ik:
       # Jerk bound (not in the paper): r = 2 keeps the applied acceleration within qddd_max T of the
       # last tick's (4 rad/s^2 a tick), r = 3 bounds its input; docs/method.md (smooth moves)
       qddd_max: [4.0e3, 4.0e3, 4.0e3, 4.0e3, 4.0e3, 4.0e3, 4.0e3, 4.0e3, 4.0e3]  # [rad/s^3]
-      # Home: elbow-up configuration used by the sim and as the static-IK seed.
-      q_home: [0.0, 0.0, 0.0, -0.85, 0.0, 0.3, 0.0, -0.1, 0.0]                 # [rad]
+      # Home: the sim's start and the static-IK seed; TCP near X1's start, elbow up (iiwa_2 -1.0),
+      # iiwa_4 1.0 rad away from the straight-arm singularity (docs/robot.md)
+      q_home: [-0.3, 0.45, -0.3, -1.0, -0.1, 1.0, 0.0, -0.3, 0.0]              # [rad]
     ik:
       method: predictive          # predictive | local
       period: 0.001               # T [s]

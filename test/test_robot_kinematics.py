@@ -1,4 +1,6 @@
-"""Pinocchio kinematics of the URDF: reference geometry, Jacobians, batch buffers."""
+"""Pinocchio kinematics of the URDF: identified geometry, Jacobians, batch buffers."""
+import xml.etree.ElementTree as ET
+
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -24,13 +26,52 @@ def _random_q(seed, count=N_RANDOM):
     return rng.uniform(CONFIG.robot.q_min, CONFIG.robot.q_max, size=(count, CONFIG.robot.n))
 
 
+#: iiwa link offsets along the hanging arm at q = 0 [m]: base to joint 2 (0.1575 + 0.2025),
+#: joint 2 to the elbow (joint 4: 0.2045 + 0.2155), elbow to the flange (0.1845 + 0.2155
+#: + 0.081 + 0.045), and the 0.2 m tool.
+SHOULDER, UPPER_ARM, FOREARM_WRIST, TOOL = 0.36, 0.42, 0.526, 0.2
+GEOMETRY = make_urdf.PlanarGeometry()
+
+
 def test_reference_geometry_at_zero(kin):
     q = np.zeros(kin.n)
-    np.testing.assert_allclose(kin.tcp(q), [1.4, 0.0, 0.804], atol=1e-9)
-    # elbow: iiwa base at 2.31 m minus 0.1575 + 0.2025 + 0.2045 + 0.2155 m of links 1-4.
-    np.testing.assert_allclose(kin.elbow(q), [1.4, 0.0, 1.53], atol=1e-9)
+    g = GEOMETRY
+    reach = (g.base_xy[0] + sum(g.lengths), g.base_xy[1])
+    # identified geometry (docs/robot.md): joint 1 at (0, 0.6, 1.94), links 0.8 / 0.6, drops 0.12
+    np.testing.assert_allclose(g.iiwa_base_z, 1.70, atol=1e-12)
+    np.testing.assert_allclose(reach, (1.4, 0.6), atol=1e-12)
+    z_tcp = g.iiwa_base_z - SHOULDER - UPPER_ARM - FOREARM_WRIST - TOOL
+    np.testing.assert_allclose(kin.tcp(q), [*reach, z_tcp], atol=1e-9)
+    np.testing.assert_allclose(kin.elbow(q), [*reach, g.iiwa_base_z - SHOULDER - UPPER_ARM],
+                               atol=1e-9)
     _, rot = kin.tcp_pose(q)
     np.testing.assert_allclose(rot[:, 2], [0.0, 0.0, -1.0], atol=1e-12)  # tool points down
+
+
+def test_planar_base_constant_is_the_urdfs_joint_1(kin):
+    root = ET.fromstring((make_urdf.URDF_DIR / make_urdf.URDF_NAME).read_bytes())
+    joint = next(j for j in root.iter('joint') if j.get('name') == 'planar_1')
+    xyz = [float(v) for v in joint.find('origin').get('xyz').split()]
+    assert xyz == [*make_urdf.PLANAR_BASE_XY, make_urdf.CEILING_Z]
+    placement = kin.model.jointPlacements[kin.model.getJointId('planar_1')]
+    np.testing.assert_allclose(placement.translation, xyz, atol=1e-15)
+    # the elbow height bound: z_e <= base z - 0.36 - 0.42 cos(q_max[iiwa_2]) over the range
+    q = np.zeros(kin.n)
+    q[3] = CONFIG.robot.q_max[3]
+    np.testing.assert_allclose(kin.elbow(q)[2], GEOMETRY.iiwa_base_z - SHOULDER
+                               - UPPER_ARM * np.cos(CONFIG.robot.q_max[3]), atol=1e-9)
+
+
+def test_geometry_parameters_move_the_urdf(tmp_path):
+    g = make_urdf.PlanarGeometry(base_xy=(-0.6, 0.0), ceiling_z=1.8, lengths=(0.7, 0.5),
+                                 drop=0.1)
+    path = tmp_path / 'robot.urdf'
+    path.write_text(make_urdf.build_urdf(g), encoding='utf-8')
+    other = Kinematics(path, CONFIG.robot.joints)
+    np.testing.assert_allclose(other.elbow(np.zeros(other.n)),
+                               [-0.6 + 1.2, 0.0, 1.8 - 0.2 - SHOULDER - UPPER_ARM], atol=1e-9)
+    with pytest.raises(ValueError, match='lengths'):
+        make_urdf.PlanarGeometry(lengths=(0.8, -0.1))
 
 
 def test_urdf_limits_are_the_papers(kin):
@@ -51,10 +92,11 @@ def test_joint_rotations_match_the_notes_quaternions(kin):
         np.testing.assert_allclose(placement.rotation, make_urdf.quat_to_matrix(body[1]),
                                    atol=1e-15)
         np.testing.assert_allclose(placement.translation, body[0], atol=1e-15)
-    # iiwa_1 carries the fixed base: 180 deg about x at (0.6, 0, -0.12) in planar link 2.
+    # iiwa_1 carries the fixed base: 180 deg about x at (l2, 0, -drop) in planar link 2.
     placement = kin.model.jointPlacements[kin.model.getJointId('iiwa_1')]
     np.testing.assert_allclose(placement.rotation, np.diag([1.0, -1.0, -1.0]), atol=1e-15)
-    np.testing.assert_allclose(placement.translation, [0.6, 0.0, -0.12 - 0.1575], atol=1e-15)
+    np.testing.assert_allclose(placement.translation,
+                               [GEOMETRY.lengths[1], 0.0, -GEOMETRY.drop - 0.1575], atol=1e-15)
 
 
 def test_committed_urdf_is_the_generated_one():

@@ -12,7 +12,9 @@ ROBOT = CONFIG.robot
 N_POINTS = 50
 PERTURBATION = 0.05          # paper: each path parameter +- 0.05 m
 N_PERTURBED = 3              # perturbed paths per reference path in the sweep
-ELBOW_UP = (1.55, 1.8)       # elbow-up start heights [m] (notes: about 1.6-1.75 m)
+ELBOW_UP = (1.08, 1.2)       # elbow-up start heights [m] (docs/robot.md: 1.11-1.17 m)
+IIWA_4 = 5                   # index of iiwa_4 (the elbow joint) in q
+BENT = 0.4                   # |iiwa_4| at the starts, away from the straight arm [rad]
 
 # Paper section IV. X1: circle in the plane x = 0.35 (centre, radius); X2: z = z0 + a sin(4 pi
 # - 8 pi x) in the plane y = 0.1, x from 0.5 to 0.
@@ -76,6 +78,7 @@ def test_elbow_up_starts_of_nominal_and_perturbed_paths(kin, path):
         q = static_ik(kin, ROBOT, target)
         _assert_solution(kin, q, target)
         heights.append(kin.elbow(q)[2])
+        assert abs(q[IIWA_4]) >= BENT, q          # measured 0.56-0.63 rad
     assert ELBOW_UP[0] <= min(heights) and max(heights) <= ELBOW_UP[1], heights
 
 

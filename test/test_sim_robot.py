@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from predictive_ik.config import load_config
+from predictive_ik.robot import make_urdf
 from predictive_ik.sim import PPIController, robot_plant
 
 CFG = load_config()
@@ -16,6 +17,9 @@ AMP, FREQ = 0.2, 0.3                      # 0.2 rad at 0.3 Hz on every joint aro
 W = 2 * np.pi * FREQ
 OFFSET = 0.005                            # initial position offset [rad] (no saturation)
 T_OUT = 1.0 / (2 * np.pi * CFG.sim.outer_bandwidth)
+# +0.5 rad on every joint from home saturates the torques; the arm reaching out from home swings
+# the planar joints for about 4 s before it settles (measured: 0.44 rad left at 3 s, 0 at 4 s).
+SATURATED_STEPS = 5000
 
 
 def config(**sim):
@@ -53,12 +57,15 @@ def test_robot_model_and_sites():
     np.testing.assert_allclose(plant.tau_max, CFG.sim.tau_max)
     np.testing.assert_allclose(plant.q, Q0)
     tcp, elbow = plant.tcp_position(), plant.elbow_position()
-    assert 1.0 < elbow[2] < CFG.robot.q_max[0] + 2.55 and tcp[2] < elbow[2]
+    base_z = make_urdf.PlanarGeometry().iiwa_base_z     # the iiwa hangs from here
+    assert 1.0 < elbow[2] < base_z and tcp[2] < base_z
     q = Q0.copy()
     q[0] += 0.3                               # planar joint 1 turns the whole arm about z
     plant.reset(q)
     rz = np.array([[np.cos(0.3), -np.sin(0.3)], [np.sin(0.3), np.cos(0.3)]])
-    np.testing.assert_allclose(plant.tcp_position()[:2], rz @ tcp[:2], atol=1e-12)
+    axis = np.array(make_urdf.PLANAR_BASE_XY)  # ... through the planar base
+    np.testing.assert_allclose(plant.tcp_position()[:2], axis + rz @ (tcp[:2] - axis),
+                               atol=1e-12)
     assert plant.tcp_position()[2] == pytest.approx(tcp[2])
 
 
@@ -84,13 +91,13 @@ def test_limits_hold_on_every_step_of_a_saturating_step():
     zero = np.zeros(N)
     q_ref = Q0 + 0.5
     hits = np.zeros(N, dtype=int)
-    for _ in range(3000):
+    for _ in range(SATURATED_STEPS):
         plant.step(q_ref, zero, zero)
         assert np.all(np.abs(plant.tau) <= plant.tau_max)
         np.testing.assert_allclose(plant.data.qfrc_actuator, plant.tau, atol=1e-9)
         hits += np.isclose(np.abs(plant.tau), plant.tau_max)
     assert np.all(hits[:8] > 10)                # every joint but the light iiwa_7 saturated
-    assert np.abs(plant.q_true - q_ref).max() < 1e-3   # and all settled in 3 s
+    assert np.abs(plant.q_true - q_ref).max() < 1e-3   # and all settled
 
 
 @pytest.mark.parametrize('joint', [0, 3, 8])

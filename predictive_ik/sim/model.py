@@ -18,13 +18,13 @@ from predictive_ik.errors import ConfigError, InputError
 
 # Scene geometry (visual only, no contacts) [m].
 FLOOR_HALF_SIZE = 3.0                  # floor plane half extent
-CEILING_Z = 2.65                       # ceiling slab centre, above planar joint 1 (2.55 m)
+CEILING_CLEARANCE = 0.1                # ceiling slab centre above the root body (planar joint 1)
 CEILING_HALF_SIZE = (2.0, 2.0, 0.04)   # ceiling slab half sizes
 GRAVITY = (0.0, 0.0, -9.81)            # [m/s^2], as pinocchio's default model.gravity
 # Default view: camera position and the point it looks at [m] (whole robot and workspace).
 CAMERA_NAME = 'workspace'
-CAMERA_POS = (3.2, -2.8, 2.2)
-CAMERA_TARGET = (0.5, 0.0, 1.75)
+CAMERA_POS = (3.0, -2.8, 2.0)
+CAMERA_TARGET = (0.3, 0.1, 1.35)
 CAMERA_FOVY = 45.0                     # [deg]
 LIGHT_POS = (0.0, -1.0, 5.0)
 HEADLIGHT_AMBIENT = (0.35, 0.35, 0.35)
@@ -109,10 +109,12 @@ def build_mj_spec(config: Optional[Config] = None, payload_mass: float = 0.0) ->
     for geom in spec.geoms:   # the URDF has visuals only: never let them collide
         geom.contype, geom.conaffinity = 0, 0
     world = spec.worldbody
+    root = world.first_body()
+    ceiling_z = (float(root.pos[2]) if root is not None else 0.0) + CEILING_CLEARANCE
     world.add_geom(name='floor', type=mujoco.mjtGeom.mjGEOM_PLANE,
                    size=(FLOOR_HALF_SIZE, FLOOR_HALF_SIZE, 0.1), rgba=(0.85, 0.85, 0.8, 1.0),
                    contype=0, conaffinity=0)
-    world.add_geom(name='ceiling', type=mujoco.mjtGeom.mjGEOM_BOX, pos=(0.0, 0.0, CEILING_Z),
+    world.add_geom(name='ceiling', type=mujoco.mjtGeom.mjGEOM_BOX, pos=(0.0, 0.0, ceiling_z),
                    size=CEILING_HALF_SIZE, rgba=(0.7, 0.7, 0.75, 0.5), contype=0,
                    conaffinity=0)
     world.add_light(name='sun', pos=LIGHT_POS, dir=(0.0, 0.2, -1.0), castshadow=False)

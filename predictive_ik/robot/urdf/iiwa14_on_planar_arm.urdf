@@ -37,7 +37,7 @@
     </visual>
   </link>
   <joint name="planar_1" type="revolute">
-    <origin xyz="0.0 0.0 2.55" rpy="0.0 0.0 0.0"/>
+    <origin xyz="0.0 0.6 1.94" rpy="0.0 0.0 0.0"/>
     <parent link="world"/>
     <child link="planar_link_1"/>
     <axis xyz="0 0 1"/>
