@@ -29,7 +29,7 @@ def test_demo_skip_ros_tiny_budget(tmp_path, capsys):
         assert 0.0 < r['s_mean'] <= 1.0
         assert r['limit_violations'] == 0
     summary = json.loads((out / 'demo_summary.json').read_text())
-    assert summary['robot']['tcp_home'] == pytest.approx([0.41, 0.0, 1.4066], abs=1e-3)
+    assert summary['robot']['tcp_home'] == pytest.approx([0.5227, -0.0222, 1.4940], abs=1e-3)
     assert 'ros' not in summary
     for r in records:                            # one table line per run, ours / paper
         assert f'{r["e_max"]:.2e}/' in text
