@@ -18,7 +18,9 @@ talks to nodes already running in its ROS domain. ``--load N`` runs N CPU-bound 
 A warm-up run brings the robot to the path's start; then each run publishes the path with
 fresh stamps and waits for the IK node's status to say ``done``. Per run it prints:
 
-* outcome: ``done``, or ``lost`` (the node went idle, or no done within the timeout);
+* outcome: ``done``; ``resumed`` (done, after a stop on stale joint states and the resume of
+  the rest of the path); ``lost`` (the node went idle and stayed so for ``LOST_IDLE`` s
+  without resuming, or no done within the timeout);
 * commands/s at the client: (N - 1) / (last - first arrival) of the joint commands received
   between the publication and ``done``;
 * e_max [mm]: largest distance of the simulated TCP (``mujoco_sim/tcp_pose``, 100 Hz) to the
@@ -55,6 +57,8 @@ from predictive_ik.ros.send_path import path_message, resolve_path, sample_path 
 START_TIMEOUT = 60.0
 RUN_SLACK = 20.0
 PAUSE = 0.5
+#: Idle this long after moving, without a resume: the path is lost [s].
+LOST_IDLE = 2.0
 #: Status counters reported when they change during a run.
 COUNTERS = ('brakes', 'solver_failures', 'guard_trips', 'joint_states_rejected',
             'rejected_inputs', 'state_gaps', 'state_stops', 'drift_excess', 'drift_stops',
@@ -108,17 +112,25 @@ def run_once(client, executor, geometric, sampled, timeout):
     msg = path_message(sampled, 'world', client.get_clock().now().nanoseconds)
     client.path_pub.publish(msg)
 
-    def moved_on():
-        seen = [s for _, s in client.states[n_states:]]
-        moving = any(s in ('approach', 'tracking', 'stopping') for s in seen)
-        return moving and seen[-1] in ('done', 'idle')
-    spin_until(executor, moved_on, timeout)
+    def finished():
+        seen = [(t, s) for t, s in client.states[n_states:]]
+        if not any(s in ('approach', 'tracking', 'stopping') for _, s in seen):
+            return False
+        if seen[-1][1] == 'done':
+            return True
+        idle = [t for t, s in seen if s == 'idle']
+        return seen[-1][1] == 'idle' and (time.monotonic_ns() - idle[-1]) / NS_PER_S > LOST_IDLE
+    spin_until(executor, finished, timeout)
     t_end = time.monotonic_ns()
     seen = client.states[n_states:]
-    outcome = 'done' if seen and seen[-1][1] == 'done' else 'lost'
+    states = [s for _, s in seen]
+    outcome = 'lost'
+    if states and states[-1] == 'done':
+        outcome = 'resumed' if 'idle' in states else 'done'
     track = [t for t, s in seen if s == 'tracking']
     t_track = track[0] if track else t_end
-    t_done = seen[-1][0] if seen else t_end
+    done = [t for t, s in seen if s == 'done']
+    t_done = done[-1] if done else t_end
     cmds = np.array([t for t in client.cmd_ns if t_pub <= t <= t_done], dtype=np.int64)
     rate = (len(cmds) - 1) / ((cmds[-1] - cmds[0]) / NS_PER_S) if len(cmds) > 1 else 0.0
     tcp = np.array([r[1:] for r in client.tcp if t_track <= r[0] <= t_done])
@@ -187,7 +199,7 @@ def main():
             spin_until(executor, lambda: False, PAUSE)
             r = run_once(client, executor, geometric, sampled, t_tot * 5 + RUN_SLACK)
             results.append(r)
-            print(f'run {k + 1:2d}: {r["outcome"]:4s}  {r["rate"]:7.1f} commands/s  e_max '
+            print(f'run {k + 1:2d}: {r["outcome"]:7s}  {r["rate"]:7.1f} commands/s  e_max '
                   f'{r["e_max"] * 1e3:6.3f} mm  {r["duration"]:5.2f} s  {r["changed"]}',
                   flush=True)
     finally:
@@ -200,12 +212,14 @@ def main():
             load.kill()
             load.wait()
     if results:
-        lost = sum(r['outcome'] != 'done' for r in results)
+        lost = sum(r['outcome'] == 'lost' for r in results)
+        resumed = sum(r['outcome'] == 'resumed' for r in results)
         rates = [r['rate'] for r in results]
         e = [r['e_max'] for r in results]
-        print(f'{len(results)} runs: {lost} lost; commands/s min {min(rates):.1f} mean '
-              f'{np.mean(rates):.1f}; e_max max {np.nanmax(e) * 1e3:.3f} mm, mean '
-              f'{np.nanmean(e) * 1e3:.3f} mm; load average {os.getloadavg()}')
+        print(f'{len(results)} runs: {lost} lost, {resumed} resumed after a stop; commands/s '
+              f'min {min(rates):.1f} mean {np.mean(rates):.1f}; e_max max '
+              f'{np.nanmax(e) * 1e3:.3f} mm, mean {np.nanmean(e) * 1e3:.3f} mm; load average '
+              f'{os.getloadavg()}')
     return 0
 
 

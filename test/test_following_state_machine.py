@@ -161,6 +161,21 @@ def test_large_or_sustained_drift_brakes_and_drops_the_path(kin, offset, max_tic
     loop.assert_safe()
 
 
+def test_the_loops_own_stall_does_not_age_the_states(kin):
+    """After a 150 ms stall of the loop the states are still queued: no brake, path done."""
+    loop = Loop(kin)
+    main, end = loop.line([0.0, 0.0, 0.0], length=0.2, t_tot=0.6)
+    loop.f.adopt(main)
+    assert loop.run_until(lambda: loop.f.ctl.cmd.sigma > 0.2)
+    loop.feed = False                   # the first tick after the stall runs before the states
+    loop.tick(stall_ns=150 * T_NS)
+    loop.feed = True
+    assert loop.run_until(lambda: loop.f.state is State.DONE)
+    assert loop.f.state_stops == 0 and loop.f.tick_gaps == 1
+    assert _states(loop) == ['state tracking', 'state done']
+    loop.assert_safe()
+
+
 @pytest.mark.parametrize('gap', ['states', 'ticks'])
 def test_a_30_ms_gap_is_ridden_through(kin, gap):
     """30 ms without joint states, or a loop stalled 30 ms: s dips, the path is finished."""

@@ -11,7 +11,8 @@ drift: braking or stopping along the path), ``done`` (end reached, holding).
 * Joint-state gaps (no valid state for ``state_timeout``): while approaching or tracking, s
   ramps down along the path at 1 / ik.stop_time (the TCP stays on the path, within the
   limits); when the states return the ramp goes back up and the path goes on (a counted
-  ``state_gap``). A gap beyond ``state_brake_timeout`` brakes the reference at the
+  ``state_gap``); the time the loop itself did not run (late ticks) does not count in the
+  state's age. A gap beyond ``state_brake_timeout`` brakes the reference at the
   acceleration limits (``ctl.hold``, a ``state_stop``); the interrupted path resumes from where
   it stopped when the state returns (:meth:`PathFollower.supervise` returns the resume job).
 * Drift: the measured/reference gap of joint j is expected within
@@ -148,6 +149,7 @@ class PathFollower:
         self._stale_braked = False
         self._stale_since = 0
         self._drift_ticks = 0
+        self._away_ns = 0                 # time the loop itself lost since the newest state
         self._settle_ticks = 0
         self._stall_ticks = 0
         self._reset_pending = False
@@ -186,6 +188,7 @@ class PathFollower:
         np.copyto(self.q_meas, q)
         np.copyto(self.qd_meas, qd)
         self.state_ns = now_ns
+        self._away_ns = 0
         if not self.have_state:
             self.have_state = True
             self.ctl.reset(self.q_meas)
@@ -254,6 +257,7 @@ class PathFollower:
             self.active_key = key
         self.main = main
         self._resume = None
+        self._drift_ticks = 0
         self._settle_ticks = 0
         self._stall_ticks = 0
         self.paths_adopted += 1
@@ -315,7 +319,11 @@ class PathFollower:
         if period_ns > TICK_GAP_FACTOR * T * NS_PER_S:
             self.tick_gaps += 1
             np.maximum(self._lost, period_ns / NS_PER_S - T, out=self._lost)
-        age = (now_ns - self.state_ns) / NS_PER_S
+        if period_ns > T * NS_PER_S:
+            self._away_ns += period_ns - int(T * NS_PER_S)
+        # the states that arrived while this loop did not run are still queued: the time the
+        # loop itself lost does not count against them
+        age = max(0, now_ns - self.state_ns - self._away_ns) / NS_PER_S
         slow = False
         if age > p['state_timeout']:
             slow = self._state_gap(age)

@@ -24,8 +24,10 @@ NS_PER_S = 1_000_000_000
 POSITION_SLACK = 1e-3
 #: Accepted relative excess of a measured speed over its limit [-]. A P-PI loop overshoots
 #: the commanded speed (13.5 % for a step, sim.controller; 10.4 % measured on the sim for
-#: 16 ms); a speed beyond 1.5 qd_max is not believed.
-VELOCITY_SLACK = 0.5
+#: 16 ms), and more while it catches up after a stall of the plant (planar_2 at 2.31 rad/s,
+#: 1.56 qd_max, measured with an outside client under normal scheduling); a speed beyond
+#: 2 qd_max is not believed. The commands stay within qd_max.
+VELOCITY_SLACK = 1.0
 #: Slack of the final command guard over the limits (the QP keeps 1e-6 inside) [SI].
 LIMIT_GUARD = 1e-6
 

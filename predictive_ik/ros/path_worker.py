@@ -171,12 +171,13 @@ class PathWorker:
             raise BadInput('path_worker', kind, f'must be one of {list(WORKER_KINDS)}')
         self.kind = kind
         if kind == PROCESS:
-            self._pool = ProcessPoolExecutor(
-                max_workers=1, mp_context=multiprocessing.get_context('spawn'),
-                initializer=init_worker, initargs=(robot, True, tuple(cpus)))
-            # the child process and the executor's helper threads start here: at normal
-            # priority (the child imports for ~1 s before its initializer runs)
+            # the executor's resource tracker (started with its queues), the child process and
+            # the helper threads start here: at normal priority (the child imports for ~1 s
+            # before its initializer runs)
             with normal_priority_scope():
+                self._pool = ProcessPoolExecutor(
+                    max_workers=1, mp_context=multiprocessing.get_context('spawn'),
+                    initializer=init_worker, initargs=(robot, True, tuple(cpus)))
                 self._pool.submit(ready)
         else:
             self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix='ik_path',
