@@ -134,8 +134,8 @@ def entries():
          'points'),
         ('line', 'long straight line across the region, 0.99 m',
          np.array([[0.05, -0.55, 1.05], [0.55, 0.15, 1.55]]), (0.3, 2.0), 'points'),
-        ('top', 'rounded rectangle 0.5 x 0.6 m along the top of the region, z = 1.575 m (near '
-         'the workspace boundary of the identified geometry: iiwa base at about 1.56 m)',
+        ('top', 'rounded rectangle 0.5 x 0.6 m along the top of the region, z = 1.575 m, '
+         '0.125 m below the iiwa base of the identified robot (1.70 m): the arm folded up',
          rounded_rectangle((0.3, -0.2, 1.575), (1, 0, 0), (0, 1, 0), 0.5, 0.6, 0.1),
          (1.2, 6.0), 'shift'),
     ]
@@ -148,10 +148,11 @@ HEADER = """\
 # (points: each point shifted by U(-0.05, 0.05) m per coordinate; shift: the whole path shifted
 # by one such draw, its shape kept). Lengths [m], T_tot [s]: a fast one (the local method has to
 # scale, s < 1) and a slow one (s about 1). Local method, nominal paths, s_mean at the fast /
-# slow T_tot: 0.15-0.65 / 0.82-1.0 with planar joint 1 at (0, 0, 2.55) m, 0.29-0.69 / 0.98-1.0
-# with it at (-0.6, 0, 1.8) m (the geometry issue's candidate). Region of X1 / X2: x in
-# [0, 0.6], y in [-0.6, 0.2], z in [1.0, 1.6] m; every entry is reached by the static IK
-# (test/test_path_set.py).
+# slow T_tot: 0.33-0.73 / 0.95-1.0 on the identified robot (planar joint 1 at (0, 0.6, 1.94) m,
+# commit c460c31), 0.15-0.65 / 0.82-1.0 on the first guess (joint 1 at (0, 0, 2.55) m). Region
+# of X1 / X2: x in [0, 0.6], y in [-0.6, 0.2], z in [1.0, 1.6] m; every entry (nominal and
+# seeds 1-3) is reached by the static IK on both (test/test_path_set.py, make_path_set.py
+# --check).
 # Run: predictive-ik-eval --path-file config/path_set.yaml, or scripts/evaluate_pathset.py.
 paths:
 """
