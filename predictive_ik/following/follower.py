@@ -17,9 +17,10 @@ drift: braking or stopping along the path), ``done`` (end reached, holding).
   it stopped when the state returns (:meth:`PathFollower.supervise` returns the resume job).
 * Drift: the measured/reference gap of joint j is expected within
   ``tol_j = drift_tolerance + |qd_ref_j| (age + lost_j)``: ``age`` is the age of the newest
-  state (the measurement lags the reference by it), ``lost_j`` the time the loop itself lost in
-  a late tick (the robot's controller continued the last command meanwhile), decaying with
-  the time constant of the robot's position loop, 3 / (2 pi ``tracking_bandwidth``). A brief
+  state (the measurement lags the reference by it), ``lost_j`` the length of the last late
+  tick (the robot's controller continued the last command meanwhile) or state gap (the robot
+  may have stalled with its states), decaying with the time constant of the robot's position
+  loop, 3 / (2 pi ``tracking_bandwidth``). A brief
   excess slows s down as a state gap does (a counted ``drift_excess``); an excess that lasts
   ``drift_time``, or a gap above ``drift_abort`` (a collision, a dead joint), brakes and drops
   the path (``drift_stop``).
@@ -329,8 +330,10 @@ class PathFollower:
             slow = self._state_gap(age)
         elif self.stale:
             self.stale, self._stale_braked = False, False
-            self.event(f'joint_states are back after '
-                       f'{(now_ns - self._stale_since) / NS_PER_S + p["state_timeout"]:.3g} s')
+            gap = (now_ns - self._stale_since) / NS_PER_S + p['state_timeout']
+            # a robot (or sim) that stalled with its states lags by up to |qd_ref| gap
+            np.maximum(self._lost, gap, out=self._lost)
+            self.event(f'joint_states are back after {gap:.3g} s')
         if not self.stale and self.state in (State.APPROACH, State.TRACKING):
             slow = self._check_drift(age)
         self._pace(slow)
