@@ -81,7 +81,8 @@ def score(records, t_tots):
         e = float(np.mean([r.get('e_max_paper', r['e_max']) for r in recs]))
         rows.append({'t_tot': t, 's_mean': s, 'z_elb_mean': z, 'e_max': e,
                      'ds': s - paper['s_mean'], 'dz': z - paper['z_elb_mean'],
-                     'finished': sum(bool(r.get('completed', True)) for r in recs),
+                     'finished': sum(bool(r.get('finished', r.get('completed', True)))
+                                     for r in recs),
                      'runs': len(recs)})
         ds.append(abs(s - paper['s_mean']))
         dz.append(abs(z - paper['z_elb_mean']))

@@ -2,7 +2,7 @@
 """Picture of the robot at a path's start pose: stick figure from pinocchio FK, with X1 and X2.
 
 The start pose is the evaluation's (static IK, elbow up, seeded at ``q_home``, of the path's
-first point). Two views: 3D and the side view x-z. Prints the start configuration, the elbow
+first point). Two views: 3D and the side view y-z. Prints the start configuration, the elbow
 and the TCP.
 
     .venv/bin/python scripts/robot_picture.py [--path X1] [--out docs/robot_start_X1.png]
@@ -66,23 +66,19 @@ def main(argv=None) -> int:
     fig = plt.figure(figsize=(11, 5))
     ax = fig.add_subplot(1, 2, 1, projection='3d')
     side = fig.add_subplot(1, 2, 2)
-    for axis, (i, j) in ((ax, None), (side, (0, 2))):
-        for name, c in curves.items():
-            if j is None:
-                axis.plot(c[:, 0], c[:, 1], c[:, 2], lw=1, label=name)
-            else:
-                axis.plot(c[:, i], c[:, j], lw=1, label=name)
-        if j is None:
-            axis.plot(chain[:, 0], chain[:, 1], chain[:, 2], 'o-', color='k', lw=3, ms=4)
-            axis.scatter(*kin.elbow(q0), color='r', s=40, label='elbow')
-        else:
-            axis.plot(chain[:, i], chain[:, j], 'o-', color='k', lw=3, ms=4)
-            axis.scatter(kin.elbow(q0)[i], kin.elbow(q0)[j], color='r', s=40, label='elbow')
+    elbow = kin.elbow(q0)
+    for name, c in curves.items():
+        ax.plot(c[:, 0], c[:, 1], c[:, 2], lw=1, label=name)
+        side.plot(c[:, 1], c[:, 2], lw=1, label=name)
+    ax.plot(chain[:, 0], chain[:, 1], chain[:, 2], 'o-', color='k', lw=3, ms=4)
+    ax.scatter(*elbow, color='r', s=40, label='elbow')
+    side.plot(chain[:, 1], chain[:, 2], 'o-', color='k', lw=3, ms=4)
+    side.scatter(elbow[1], elbow[2], color='r', s=40, label='elbow')
     ax.set_xlabel('x [m]')
     ax.set_ylabel('y [m]')
     ax.set_zlabel('z [m]')
     ax.set_box_aspect(np.ptp(np.vstack([chain, *curves.values()]), axis=0))
-    side.set_xlabel('x [m]')
+    side.set_xlabel('y [m] (view along -x)')
     side.set_ylabel('z [m]')
     side.set_aspect('equal')
     side.grid(True, lw=0.3)

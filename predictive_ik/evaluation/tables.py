@@ -218,8 +218,8 @@ TABLE1_NOTE = (
     '(seed 0 = nominal path, k >= 1 = random perturbation k). e = distance of the executed TCP '
     'to the closest point of the geometric path; e_max, e_mean, s_mean, z_elb,mean over the '
     'ticks with nominal time sigma < T_tot, as the paper (the whole run is in the whole-run '
-    'table). Our robot geometry (planar arm) comes from the project notes, not from the '
-    'paper, so the numbers are not expected to match.')
+    'table). The paper gives no planar-arm geometry; ours was identified from its own '
+    'local-method results on X1 (docs/robot.md).')
 WHOLE_RUN_NOTE = (
     'The whole run, from the start of the path until rest (sigma >= T_tot and |qd| < 1e-4 '
     'rad/s) and the settle time after it. finished = runs that came to rest after the task / '
