@@ -262,3 +262,16 @@ def test_joint_state_check_names_the_field(which, k, value, field):
     assert info.value.field == field
     with pytest.raises(BadInput, match='JointState.name'):
         check.read(_msg(ROBOT.q_home[:-1], names=ROBOT.joints[:-1]))
+
+
+def test_a_measurement_past_a_limit_gives_a_reference_within_it(kin):
+    """Measured q may exceed a limit by the accepted slack; the reference never does."""
+    loop = Loop(kin)
+    q = ROBOT.q_home.copy()
+    q[1] = ROBOT.q_max[1] + 5e-4             # planar_2, within POSITION_SLACK (1e-3)
+    loop.f.have_state = False                # as at the node's first joint state
+    loop.f.measured(q, np.zeros(ROBOT.n), loop.now)
+    assert loop.f.ctl.z[1, 0] == ROBOT.q_max[1]
+    loop.meas = (q, np.zeros(ROBOT.n))
+    loop.run_until(lambda: False, 20)        # idle: holds within the limits
+    loop.assert_safe()

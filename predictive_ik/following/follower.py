@@ -192,8 +192,12 @@ class PathFollower:
         self._away_ns = 0
         if not self.have_state:
             self.have_state = True
-            self.ctl.reset(self.q_meas)
+            self.ctl.reset(self._within_limits())
             self.event(f'first joint state: holding q = {np.round(self.q_meas, 4).tolist()}')
+
+    def _within_limits(self):
+        """Return the measured q clipped to the joint limits [rad] (a reference state)."""
+        return np.clip(self.q_meas, self.robot.q_min, self.robot.q_max)
 
     @property
     def moving(self) -> bool:
@@ -457,7 +461,7 @@ class PathFollower:
         elif state == State.IDLE and not self.stale:
             if self._reset_pending:
                 self._reset_pending = False
-                ctl.reset(self.q_meas)
+                ctl.reset(self._within_limits())   # a measurement may exceed them by the slack
             if self._resume is not None:
                 resume, self._resume = self._resume, None
                 return resume
