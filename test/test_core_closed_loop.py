@@ -150,7 +150,7 @@ def test_fast_x1_finishes_with_smooth_moves(kin, q_x1, formulation):
     assert distance_to_path(path, log.tcp).max() < 2e-3
     jump = np.abs(np.diff(log.qdd, axis=0)).max(axis=1)
     step = cfg.ik.period * cfg.robot.qddd_max.max()
-    over = np.count_nonzero(jump > step + 1e-9)
+    over = np.count_nonzero(jump > step + 1e-7)      # + the levels' slack of (20)
     assert over <= ctl.stats.rate_releases + ctl.stats.brakes, (over, ctl.stats)
     assert np.mean(jump > 0.5 * cfg.robot.qdd_max.max()) <= 0.005
 

@@ -12,7 +12,9 @@ from predictive_ik.paths import distance_to_path, path_x1, Trajectory
 from predictive_ik.robot.kinematics import default_kinematics
 from predictive_ik.robot.static_ik import static_ik
 
-CFG = load_config().with_ik(formulation='hierarchical')
+# no time limit: the tests count failed levels, which DAQP's soft time limit would tie to the
+# machine's load
+CFG = load_config().with_ik(formulation='hierarchical').with_solver(time_limit=0.0)
 LEVELS = ('task', 'scaling', 'secondary', 'smoothing')
 
 
@@ -120,16 +122,17 @@ def test_no_failed_level_and_history_free(kin, q_x1, t_tot):
         assert ctl.done
         # measured 0-2 failed levels in 3000-5000 ticks (a degenerate active set that DAQP's
         # retries did not solve; the tick keeps the levels above, within every bound)
-        assert sum(ctl.hierarchy.failed.values()) <= 1e-3 * ctl.stats.ticks, \
-            ctl.hierarchy.failed
-        assert ctl.stats.failures <= 1e-3 * ctl.stats.ticks
+        # (a failed first level is solved again without the first move's box: rate_releases)
+        later = sum(n for level, n in ctl.hierarchy.failed.items() if level != 'task')
+        assert later <= 1e-3 * ctl.stats.ticks, ctl.hierarchy.failed
+        assert ctl.stats.failures == 0 and ctl.stats.brakes == 0, ctl.stats
         runs.append(distance_to_path(path_x1(), log.tcp).max())
     assert abs(runs[0] - runs[1]) <= 0.05 * runs[0], runs
 
 
 def test_osqp_first_level_runs(kin, q_x1):
     """The first level may use OSQP (solver.backend); the later ones are DAQP's."""
-    cfg = replace(CFG.solver, backend='osqp', time_limit=0.0)
+    cfg = replace(CFG.solver, backend='osqp')
     ctl = make_controller(kin, CFG.robot, CFG.ik, cfg)
     log = run_closed_loop(ctl, Trajectory(path_x1(), 4.0), q_x1, t_max=0.3)
     assert np.all(np.isfinite(log.q))

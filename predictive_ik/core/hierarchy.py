@@ -12,8 +12,12 @@ earlier residual at its optimum. Level k is then
 with C the box and the rows of (22)/(26). z = 0 is feasible (x_{k-1} met level k-1's bounds,
 relaxed by one slack less), so a later level is feasible by construction: no equality lock is
 handed to the solver. Rows of C N_k that vanish (a variable fixed by the levels above) and
-rows that no x in the outer box can violate are left out. eps makes a rank-deficient level
-definite (a proximal term about x_{k-1}); the last level w4 is definite by itself.
+rows that no x in the outer box can violate are left out. A rank-deficient level (scaling,
+secondary) is made definite by eps times the last level w4, which is definite: its pull is
+the one the last level will have anyway (damping). Measured alternatives: eps |z|^2 (about
+x_{k-1}) pulled the moves towards the task level's minimum-norm choice and slowed the stop
+after X1 at 2 s to 4 s; eps |x - x_last|^2 (about the last tick's solution) kept a self-motion
+oscillating at rest.
 
 This is the null-space method of prioritised least squares (Siciliano and Slotine 1991;
 Kanoun, Lamiraux and Wieber 2011, [7] of the paper), with the inequalities kept as
@@ -30,8 +34,9 @@ import scipy.sparse as sp
 
 from predictive_ik.core.qp import QPResult
 
-#: Proximal weight of a rank-deficient later level (scaling, secondary) [-]; measured: 1e-9
-#: left 10-40 % of those levels to DAQP's "infeasible", 1e-7 a few, 1e-5 none.
+#: Weight of the last level w4 added to a rank-deficient later level (scaling, secondary) [-]
+#: (module doc). As an identity term: 1e-9 left 10-40 % of those levels to DAQP's
+#: "infeasible", 1e-7 a few, 1e-5 none.
 LEVEL_PROXIMAL = 1e-5
 #: Relaxation of the bounds per level [SI of the rows]: level k may exceed a bound by k slack,
 #: so that the solution of level k - 1 lies strictly inside level k's bounds.
@@ -115,11 +120,12 @@ def null_space_update(Rp, N, d, tol, W, Q, v, N_out):
 
 
 @njit(cache=True, nogil=True)
-def level_problem(R, b, r0, r1, N, d, x, c_ptr, c_col, c_val, lo_c, hi_c, slack, eps, screen, H,
-                  f, A, hi, lo, RN, res):
+def level_problem(R, b, r0, r1, N, d, x, P4, q4, PN, c_ptr, c_col, c_val, lo_c, hi_c, slack,
+                  eps, screen, H, f, A, hi, lo, RN, res):
     """Write level [r0, r1) of R as a QP in z (module doc); returns the number of rows kept.
 
-    H (d x d, flat) = RN' RN + eps I, f = RN' (R x - b), with RN = R[r0:r1] N[:, :d]; the
+    H (d x d, flat) = RN' RN + eps N' P4 N, f = RN' (R x - b) + eps N' (P4 x + q4), with
+    RN = R[r0:r1] N[:, :d]: the level plus eps times the last level 1/2 x' P4 x + q4' x; the
     rows i of C (CSR: c_ptr, c_col, c_val) with screen[i] whose C_i N is not zero go to A
     (m x d, flat), with the bounds lo_c - C_i x - slack and hi_c - C_i x + slack.
     """
@@ -135,17 +141,31 @@ def level_problem(R, b, r0, r1, N, d, x, c_ptr, c_col, c_val, lo_c, hi_c, slack,
             for k in range(nv):
                 acc += R[r0 + a, k] * N[k, c]
             RN[a, c] = acc
+    if eps > 0.0:                 # PN = P4 N[:, :d]
+        for k in range(nv):
+            for c in range(d):
+                acc = 0.0
+                for kk in range(nv):
+                    acc += P4[k, kk] * N[kk, c]
+                PN[k, c] = acc
     for i in range(d):
         acc = 0.0
         for a in range(nr):
             acc += RN[a, i] * res[a]
+        if eps > 0.0:
+            for k in range(nv):
+                g = q4[k]
+                for kk in range(nv):
+                    g += P4[k, kk] * x[kk]
+                acc += eps * N[k, i] * g
         f[i] = acc
         for j in range(i, d):
             acc = 0.0
             for a in range(nr):
                 acc += RN[a, i] * RN[a, j]
-            if i == j:
-                acc += eps
+            if eps > 0.0:
+                for k in range(nv):
+                    acc += eps * N[k, i] * PN[k, j]
             H[i * d + j] = acc
             H[j * d + i] = acc
     m = 0
@@ -236,6 +256,13 @@ class NullSpaceHierarchy:
         self._RN = np.zeros((r_max, nv))
         self._res = np.zeros(r_max)
         self._eye = np.eye(nv)
+        # the last level 1/2 x' P4 x + q4' x (its rows are constant, its targets are not)
+        r0, r1 = self._rows[-1]
+        self._R4 = qp.R[r0:r1]
+        self._b4 = qp.b[r0:r1]
+        self._P4 = self._R4.T @ self._R4
+        self._q4 = np.zeros(nv)
+        self._PN = np.zeros((nv, nv))
         #: per level: ticks solved, ticks whose level failed (the earlier levels' x is kept)
         self.failed = {lv: 0 for lv in self.levels}
         #: later levels solved again with DAQP's proximal iterations
@@ -262,6 +289,8 @@ class NullSpaceHierarchy:
             return QPResult(False, f'{self.levels[0]}:{res.status}', res.iterations,
                             time.perf_counter() - t0)
         binding_rows(self._reach_hi, self._reach_lo, d.u, d.l, self.nv, self._screen)
+        np.dot(self._b4, self._R4, out=self._q4)
+        np.negative(self._q4, out=self._q4)
         if folded:
             self._screen[qp.folded_rows] = False
         N, N2 = self._N, self._N2
@@ -286,7 +315,8 @@ class NullSpaceHierarchy:
                 if attempt == 2:
                     slack += DEGENERATE_SLACK
                 if attempt != 1:
-                    m = level_problem(qp.R, qp.b, r0, r1, N, dim, x_out, self._c_ptr,
+                    m = level_problem(qp.R, qp.b, r0, r1, N, dim, x_out, self._P4, self._q4,
+                                      self._PN, self._c_ptr,
                                       self._c_col, self._c_val, d.l, d.u, slack, eps,
                                       self._screen, self._H, self._f, self._A, self._hi,
                                       self._lo, self._RN, self._res)
