@@ -128,7 +128,7 @@ BAD_PATHS = {
                          'Path.poses[1].header.frame_id', 'world'),
     'all at one point': (lambda ik: _with(_line(ik, [0, 0.02, 0]), _all_same),
                          'Path.poses[*].pose.position', 'same position'),
-    'unreachable': (lambda ik: _line(ik, [0.0, 0.0, -1.3]), 'Path.poses[',
+    'unreachable': (lambda ik: _line(ik, [0.0, 0.0, -2.5]), 'Path.poses[',
                     'reachable workspace'),
     'first point too far': (lambda ik: path_msg(_tcp_now(ik) + [[0.0, 0.5, 0.0],
                                                                 [0.0, 0.55, 0.0]], 1.0),
