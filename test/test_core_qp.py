@@ -126,18 +126,18 @@ def test_update_path_equals_fresh_build(hierarchical):
 
 
 def test_move_rate_box_bounds_the_first_move_only():
-    """set_move_rate: u_1 in [u_prev -+ delta] within (22); release gives the bounds back."""
+    """set_first_move: u_1 in [u_prev -+ delta] within (22); release gives the bounds back."""
     qp = make_qp()
     n, lo, hi = qp.n, qp.data.l.copy(), qp.data.u.copy()
     u_prev = np.linspace(-11.0, 11.0, n)
     delta = np.full(n, 4.0)
-    qp.set_move_rate(u_prev, delta)
+    qp.set_first_move(np.zeros((n, 2)), u_prev, delta)
     np.testing.assert_allclose(qp.data.l[:n], np.maximum(u_prev - 4.0, lo[:n]))
     np.testing.assert_allclose(qp.data.u[:n], np.minimum(u_prev + 4.0, hi[:n]))
     np.testing.assert_array_equal(qp.data.l[n:], lo[n:])
     np.testing.assert_array_equal(qp.data.u[n:], hi[n:])
     assert qp.data.u[n - 1] == hi[n - 1] and qp.data.l[0] == lo[0]     # clipped at +-12
-    qp.release_move_rate()
+    qp.release_first_move()
     np.testing.assert_array_equal(qp.data.l, lo)
     np.testing.assert_array_equal(qp.data.u, hi)
 
@@ -223,3 +223,41 @@ def test_daqp_time_limit_is_reported_as_a_failed_solve():
     np.testing.assert_array_equal(x, 7.0)
     res = DaqpBackend(qp.data, replace(CFG.solver, time_limit=0.0)).solve(x)
     assert res.ok and res.iterations > 30
+
+
+def test_first_move_ramp_bound_against_brute_force():
+    """With the ramp, u_1 <= top solves c u + max(a0 + g u, 0)^2 / (2 j) = h (22), (26).
+
+    Brute force: the largest u on a fine grid that meets the inequality on each row at
+    tau_1, for r = 2 (a = u_1) and r = 3 (a = qdd0 + T u_1).
+    """
+    rng = np.random.default_rng(5)
+    for order in (2, 3):
+        h = make_horizon(order, parabolic_instants(3, 0.1, T))
+        qp = PredictiveQP(h, LIMITS, 3, 'elbow_height', False, move_rate=True)
+        z, J, v, ec, Je, rate = tick_data(rng, qp)
+        qp.update(z, J, v, ec, Je, rate)
+        n = qp.n
+        u_prev = rng.uniform(-8.0, 8.0, n)
+        qp.set_first_move(z, u_prev, np.full(n, 4.0) if order == 2 else None)
+        top, bot = qp.data.u[:n].copy(), qp.data.l[:n].copy()
+        qp.release_first_move()
+        qp.update(z, J, v, ec, Je, rate)
+        inv = 0.5 / LIMITS.upper[3]
+        a0 = z[:, 2] if order == 3 else np.zeros(n)
+        g = 1.0 if order == 2 else T
+        grid = np.linspace(-LIMITS.upper[order][0], LIMITS.upper[order][0], 200001)
+        for j in range(n):
+            ok = np.ones_like(grid, dtype=bool)
+            box = (u_prev[j] - 4.0, u_prev[j] + 4.0) if order == 2 else (-np.inf, np.inf)
+            ok &= (grid >= box[0]) & (grid <= box[1])
+            for k, row in enumerate(qp.folded_rows[j::n]):
+                c = qp.data.A[row, j]
+                ramp = inv[j] if k > 0 else 0.0          # the position row has no ramp
+                acc = a0[j] + g * grid
+                ok &= c * grid + np.maximum(acc, 0.0) ** 2 * ramp <= qp.data.u[row]
+                ok &= c * grid - np.minimum(acc, 0.0) ** 2 * ramp >= qp.data.l[row]
+            assert ok.any()
+            step = grid[1] - grid[0]
+            assert abs(grid[ok].max() - top[j]) <= 2 * step, (order, j)
+            assert abs(grid[ok].min() - bot[j]) <= 2 * step, (order, j)
