@@ -142,9 +142,9 @@ def test_stale_state_brakes_then_the_path_resumes(kin):
     loop.assert_safe()
 
 
-@pytest.mark.parametrize('offset, max_ticks', [(0.5, 3), (0.1, 260)])
+@pytest.mark.parametrize('offset, max_ticks', [(0.8, 3), (0.1, 260)])
 def test_large_or_sustained_drift_brakes_and_drops_the_path(kin, offset, max_ticks):
-    """A gap above drift_abort (0.25 rad) brakes at once; 0.1 rad after drift_time (0.2 s)."""
+    """A gap above drift_abort (0.5 rad) brakes at once; 0.1 rad after drift_time (0.2 s)."""
     loop = Loop(kin)
     main, _ = loop.line([0.0, 0.0, 0.0], t_tot=1.0)
     loop.f.adopt(main)

@@ -68,8 +68,8 @@ IK_NODE = {
     'reachability_samples': Spec(int, 3, 'interior points checked by static IK [-]', 0, 100),
     'drift_tolerance': Spec(float, 0.05, 'measured - reference gap expected at rest, the '
                             "robot loop's tracking error [rad]", 1e-4, 3.0),
-    'drift_abort': Spec(float, 0.25, 'a larger measured - reference gap brakes at once '
-                        '(collision, dead joint) [rad]', 1e-4, 6.0),
+    'drift_abort': Spec(float, 0.5, 'a larger measured - reference gap brakes at once '
+                        '(a collision; a dead joint is caught by drift_time) [rad]', 1e-4, 6.0),
     'drift_time': Spec(float, 0.2, 'a gap over its expected bound this long brakes; a shorter '
                        'one slows s down [s]', 1e-3, 10.0),
     'tracking_bandwidth': Spec(float, 4.0, "bandwidth of the robot's position loop: the lag "
