@@ -12,12 +12,13 @@ earlier residual at its optimum. Level k is then
 with C the box and the rows of (22)/(26). z = 0 is feasible (x_{k-1} met level k-1's bounds,
 relaxed by one slack less), so a later level is feasible by construction: no equality lock is
 handed to the solver. Rows of C N_k that vanish (a variable fixed by the levels above) and
-rows that no x in the outer box can violate are left out. A rank-deficient level (scaling,
-secondary) is made definite by eps times the last level w4, which is definite: its pull is
-the one the last level will have anyway (damping). Measured alternatives: eps |z|^2 (about
-x_{k-1}) pulled the moves towards the task level's minimum-norm choice and slowed the stop
-after X1 at 2 s to 4 s; eps |x - x_last|^2 (about the last tick's solution) kept a self-motion
-oscillating at rest.
+rows that no x in the outer box can violate are left out. A rank-deficient level is made
+definite by a small term: on the scaling level eps |z|^2 (proximal about the task level's
+solution), on the secondary level eps times the last level w4, which is definite and pulls
+the way the last level will anyway (damping). Measured (W4_SHARE): eps |z|^2 on the secondary
+level too held the stop after X1 at 2 s for 4 s; w4 on the scaling level too made the
+reference harsher (MuJoCo TCP 2.9e-3 m off X1 at 2 s); eps |x - x_last|^2 about the last
+tick's solution kept a self-motion oscillating at rest.
 
 This is the null-space method of prioritised least squares (Siciliano and Slotine 1991;
 Kanoun, Lamiraux and Wieber 2011, [7] of the paper), with the inequalities kept as
@@ -38,6 +39,11 @@ from predictive_ik.core.qp import QPResult
 #: (module doc). As an identity term: 1e-9 left 10-40 % of those levels to DAQP's
 #: "infeasible", 1e-7 a few, 1e-5 none.
 LEVEL_PROXIMAL = 1e-5
+#: Share of LEVEL_PROXIMAL given as the last level w4 (the rest as eps |z|^2), per level.
+#: Measured (X1 2 s, identified robot): w4 on both levels left the MuJoCo TCP 2.9e-3 m off the
+#: path (a harsher reference); |z|^2 on both held the stop after the path for 4 s; |z|^2 on
+#: the scaling level and w4 on the secondary one gave 4.9e-4 m and rest 0.66 s after T_tot.
+W4_SHARE = {'scaling': 0.0, 'secondary': 1.0}
 #: Relaxation of the bounds per level [SI of the rows]: level k may exceed a bound by k slack,
 #: so that the solution of level k - 1 lies strictly inside level k's bounds.
 LEVEL_SLACK = 1e-8
@@ -121,11 +127,12 @@ def null_space_update(Rp, N, d, tol, W, Q, v, N_out):
 
 @njit(cache=True, nogil=True)
 def level_problem(R, b, r0, r1, N, d, x, P4, q4, PN, c_ptr, c_col, c_val, lo_c, hi_c, slack,
-                  eps, screen, H, f, A, hi, lo, RN, res):
+                  eps, ident, screen, H, f, A, hi, lo, RN, res):
     """Write level [r0, r1) of R as a QP in z (module doc); returns the number of rows kept.
 
-    H (d x d, flat) = RN' RN + eps N' P4 N, f = RN' (R x - b) + eps N' (P4 x + q4), with
-    RN = R[r0:r1] N[:, :d]: the level plus eps times the last level 1/2 x' P4 x + q4' x; the
+    H (d x d, flat) = RN' RN + eps N' P4 N + ident I, f = RN' (R x - b) + eps N' (P4 x + q4),
+    with RN = R[r0:r1] N[:, :d]: the level plus eps times the last level 1/2 x' P4 x + q4' x
+    plus ident |z|^2 (a proximal term about the level above's solution); the
     rows i of C (CSR: c_ptr, c_col, c_val) with screen[i] whose C_i N is not zero go to A
     (m x d, flat), with the bounds lo_c - C_i x - slack and hi_c - C_i x + slack.
     """
@@ -166,6 +173,8 @@ def level_problem(R, b, r0, r1, N, d, x, P4, q4, PN, c_ptr, c_col, c_val, lo_c, 
             if eps > 0.0:
                 for k in range(nv):
                     acc += eps * N[k, i] * PN[k, j]
+            if i == j:
+                acc += ident
             H[i * d + j] = acc
             H[j * d + i] = acc
     m = 0
@@ -283,6 +292,10 @@ class NullSpaceHierarchy:
         t0 = time.perf_counter()
         qp, d = self.qp, self.qp.data
         qp.set_cost([(1.0, self.levels[0])])
+        # the first back end's diagonal picks one task minimiser: the one nearest [u; s] =
+        # [0; 1], so that s is not pulled down before the scaling level (eps |z|^2 there
+        # keeps close to it: about s = 0, X1 at 8 s scaled to 0.969)
+        d.q[qp.nu:qp.nv] -= getattr(self.first, 'regularisation', 0.0)
         res = self.first.solve(x_out)
         if not res.ok:
             self.failed[self.levels[0]] += 1
@@ -308,7 +321,8 @@ class NullSpaceHierarchy:
             if dim == 0:
                 break
             r0, r1 = self._rows[k]
-            eps = 0.0 if k == last else LEVEL_PROXIMAL
+            eps = 0.0 if k == last else LEVEL_PROXIMAL * W4_SHARE[self.levels[k]]
+            ident = 0.0 if k == last else LEVEL_PROXIMAL * (1.0 - W4_SHARE[self.levels[k]])
             slack += LEVEL_SLACK
             flag, z = 0, None
             for attempt in range(3):    # as is; DAQP's proximal iterations; relaxed bounds
@@ -318,7 +332,7 @@ class NullSpaceHierarchy:
                     m = level_problem(qp.R, qp.b, r0, r1, N, dim, x_out, self._P4, self._q4,
                                       self._PN, self._c_ptr,
                                       self._c_col, self._c_val, d.l, d.u, slack, eps,
-                                      self._screen, self._H, self._f, self._A, self._hi,
+                                      ident, self._screen, self._H, self._f, self._A, self._hi,
                                       self._lo, self._RN, self._res)
                 z, _, flag, _ = self._daqp.solve(
                     self._H[:dim * dim].reshape(dim, dim), self._f[:dim],
