@@ -31,7 +31,7 @@ TIMEOUT = 20.0      # [s] bound of a wait (never reached by a passing test)
 #: process on a loaded machine sometimes stalls beyond the default 20 ms
 RELAXED_TIMEOUT = 0.2
 #: Path error accepted when a stop along the path ends in holding [m] (see the stop test).
-HOLD_PATH_TOL = 5e-3
+HOLD_PATH_TOL = 1e-3
 RADIUS = 0.03       # [m]
 NAMES = list(ROBOT.joints)
 
@@ -329,9 +329,9 @@ def test_stop_along_path_then_cancel():
         stop_time = ik.config.ik.stop_time
         dsigma = sigma.max() - rec['sigma']
         assert dsigma <= rec['s'] * stop_time / 2 + 2 * ik.T, (dsigma, rec['s'])
-        # the TCP stays on the path while s ramps down (sigma still increasing), and close to
-        # it when the node switches to holding: at s = 0 the core's elbow-height task still
-        # moves the arm in the null space, which lets the TCP creep (1e-5 to 3e-3 m seen)
+        # the TCP stays on the path while s ramps down (sigma still increasing), and when the
+        # node switches to holding (the tolerance was 5e-3 m while the core's elbow task let
+        # the TCP creep at s = 0; 1e-3 m again since the rate-bounded move, 3 of 3 runs)
         ramp = np.concatenate(([True], np.diff(sigma) > 0.0))
         assert rec['path_error_at_hold'] < HOLD_PATH_TOL, rec['path_error_at_hold']
         tcp = np.array([KIN.tcp(qq) for qq in q[ramp]])
