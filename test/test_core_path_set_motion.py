@@ -1,0 +1,43 @@
+"""Shipped configuration on cases of the path set (config/path_set.yaml): finish, no chatter.
+
+A fast and a slow case of shapes the method was not tuned on, both formulations, ideal plant,
+from rest until rest. Chatter is the share of ticks on which some joint's applied
+acceleration jumps by more than half its range in one tick (evaluation/metrics.py).
+"""
+import numpy as np
+import pytest
+
+from predictive_ik import load_config
+from predictive_ik.config import config_file
+from predictive_ik.core import make_controller, run_closed_loop
+from predictive_ik.evaluation.experiment import load_eval_path_file
+from predictive_ik.paths import distance_to_path, Trajectory
+from predictive_ik.robot.kinematics import default_kinematics
+from predictive_ik.robot.static_ik import static_ik
+
+CFG = load_config()
+PATHS = load_eval_path_file(config_file('path_set.yaml'))
+
+
+@pytest.fixture(scope='module')
+def kin():
+    return default_kinematics(CFG)
+
+
+@pytest.mark.parametrize('formulation', ['weighted', 'hierarchical'])
+@pytest.mark.parametrize('name, t_tot, e_bound', [
+    ('figure8', 1.0, 3e-3),      # fast: the local method scales to s 0.67 and leaves by 5 cm
+    ('spline1', 4.0, 1e-3),      # slow: s ~ 1
+])
+def test_path_set_case_finishes_without_chatter(kin, name, t_tot, e_bound, formulation):
+    cfg = CFG.with_ik(formulation=formulation)
+    path = PATHS[name].path
+    ctl = make_controller(kin, cfg.robot, cfg.ik, cfg.solver)
+    q0 = static_ik(kin, cfg.robot, path.start)
+    log = run_closed_loop(ctl, Trajectory(path, t_tot), q0, t_max=12.0 * t_tot + 1.0)
+    assert ctl.done, 'the path must be finished and the robot at rest'
+    assert np.all(np.abs(log.qdd) <= cfg.robot.qdd_max + 1e-6)
+    assert np.all(np.abs(log.qd) <= cfg.robot.qd_max + 1e-6)
+    jumps = np.abs(np.diff(log.qdd, axis=0)).max(axis=1)
+    assert np.mean(jumps > 0.5 * cfg.robot.qdd_max.max()) <= 0.005
+    assert distance_to_path(path, log.tcp).max() <= e_bound
