@@ -168,8 +168,8 @@ def test_slow_path_runs_unscaled(kin, q_x1):
     """X1 at 8 s, hierarchical: s stays near 1 and the path is kept.
 
     Measured: s dips to 0.969 for 0.36 s (t = 3.5 s) and is 1 elsewhere; the scaling level's
-    proximal term (core/hierarchy.py, W4_SHARE) is the likely cause (with w4 there instead
-    s stayed >= 0.99, but the MuJoCo reference got harsher).
+    proximal term (core/hierarchy.py, LEVEL_PROXIMAL) is the cause: with 1e-7 there s stayed
+    above 0.9996, but the MuJoCo reference got harsher.
     """
     cfg = CFG.with_ik(formulation='hierarchical')
     log = run_closed_loop(make_controller(kin, cfg.robot, cfg.ik, cfg.solver),

@@ -15,8 +15,8 @@ handed to the solver. Rows of C N_k that vanish (a variable fixed by the levels 
 rows that no x in the outer box can violate are left out. A rank-deficient level is made
 definite by a small term: on the scaling level eps |z|^2 (proximal about the task level's
 solution), on the secondary level eps times the last level w4, which is definite and pulls
-the way the last level will anyway (damping). Measured (W4_SHARE): eps |z|^2 on the secondary
-level too held the stop after X1 at 2 s for 4 s; w4 on the scaling level too made the
+the way the last level will anyway (damping). Measured (LEVEL_PROXIMAL): eps |z|^2 on the
+secondary level too held the stop after X1 at 2 s for 4 s; w4 on the scaling level too made the
 reference harsher (MuJoCo TCP 2.9e-3 m off X1 at 2 s); eps |x - x_last|^2 about the last
 tick's solution kept a self-motion oscillating at rest.
 
@@ -35,15 +35,15 @@ import scipy.sparse as sp
 
 from predictive_ik.core.qp import QPResult
 
-#: Weight of the last level w4 added to a rank-deficient later level (scaling, secondary) [-]
-#: (module doc). As an identity term: 1e-9 left 10-40 % of those levels to DAQP's
-#: "infeasible", 1e-7 a few, 1e-5 none.
-LEVEL_PROXIMAL = 1e-5
-#: Share of LEVEL_PROXIMAL given as the last level w4 (the rest as eps |z|^2), per level.
-#: Measured (X1 2 s, identified robot): w4 on both levels left the MuJoCo TCP 2.9e-3 m off the
-#: path (a harsher reference); |z|^2 on both held the stop after the path for 4 s; |z|^2 on
-#: the scaling level and w4 on the secondary one gave 4.9e-4 m and rest 0.66 s after T_tot.
-W4_SHARE = {'scaling': 0.0, 'secondary': 1.0}
+#: Terms that make a rank-deficient later level definite: (ident, w4) adds
+#: ident |z|^2 + w4 (the last level's cost) to it [-] (module doc). Measured, X1 at 2 s on the
+#: identified robot: w4 on both levels left the MuJoCo TCP 2.9e-3 m off the path (a harsher
+#: reference); |z|^2 on both held the stop after the path for 4 s. |z|^2 = 1e-5 on the scaling
+#: level pulls s down a little (X1 8 s: 0.969 for 0.36 s; local X1 4 s s_mean 0.946); 1e-7
+#: there removed that (0.9997, 0.999) but the MuJoCo TCP was 2.6e-3 m off X1 at 2 s (4.9e-4
+#: with 1e-5). As an identity term alone 1e-9 left 10-40 % of the levels to DAQP's
+#: "infeasible", 1e-7 a few (now retried, RETRY).
+LEVEL_PROXIMAL = {'scaling': (1e-5, 0.0), 'secondary': (0.0, 1e-5)}
 #: Relaxation of the bounds per level [SI of the rows]: level k may exceed a bound by k slack,
 #: so that the solution of level k - 1 lies strictly inside level k's bounds.
 LEVEL_SLACK = 1e-8
@@ -321,8 +321,7 @@ class NullSpaceHierarchy:
             if dim == 0:
                 break
             r0, r1 = self._rows[k]
-            eps = 0.0 if k == last else LEVEL_PROXIMAL * W4_SHARE[self.levels[k]]
-            ident = 0.0 if k == last else LEVEL_PROXIMAL * (1.0 - W4_SHARE[self.levels[k]])
+            ident, eps = (0.0, 0.0) if k == last else LEVEL_PROXIMAL[self.levels[k]]
             slack += LEVEL_SLACK
             flag, z = 0, None
             for attempt in range(3):    # as is; DAQP's proximal iterations; relaxed bounds
