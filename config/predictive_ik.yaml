@@ -30,7 +30,6 @@ predictive_ik:
       task_dim: 3                 # m: 3 position, 6 pose
       secondary_task: elbow_height  # elbow_height | joint_range | minimum_norm | none
       viability_rho: 1.0          # |rho| = viability_rho * |Qdd| in (23)-(24)
-      hierarchy_tolerance: 0.0    # how far a later level may move an earlier level's residual
       smoothing: 1.0              # weight of the move-determining level w4 in (21) (core/formulation.py)
       preview: nominal            # x'(sigma0 + tau_i) as (19); 'scaled' (sigma0 + s tau_i) is an
                                   # experiment switch only (docs/method.md)

@@ -183,7 +183,6 @@ class IKConfig:
     task_dim: int
     secondary_task: str
     viability_rho: float
-    hierarchy_tolerance: float
     smoothing: float
     preview: str
     stop_time: float
@@ -212,9 +211,6 @@ class IKConfig:
             raise ConfigError(f'ik.clik_gain must be >= 0, got {self.clik_gain!r}')
         if not 0.0 < self.viability_rho <= 1.0:
             raise ConfigError(f'ik.viability_rho must be in (0, 1], got {self.viability_rho!r}')
-        if not self.hierarchy_tolerance >= 0.0:
-            raise ConfigError(f'ik.hierarchy_tolerance must be >= 0, got '
-                              f'{self.hierarchy_tolerance!r}')
         if self.smoothing < 0.0:
             raise ConfigError(f'ik.smoothing must be >= 0, got {self.smoothing!r}')
         _positive('ik.stop_time', self.stop_time)

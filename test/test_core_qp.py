@@ -18,9 +18,9 @@ N = CFG.robot.n
 WEIGHTS = {'task': 1e6, 'scaling': 1e3, 'secondary': 10.0, 'smoothing': 1.0}
 
 
-def make_qp(order=2, p=3, secondary='elbow_height', hierarchical=False):
+def make_qp(order=2, p=3, secondary='elbow_height'):
     h = make_horizon(order, parabolic_instants(p, 0.1, T))
-    return PredictiveQP(h, LIMITS, 3, secondary, hierarchical)
+    return PredictiveQP(h, LIMITS, 3, secondary)
 
 
 def tick_data(rng, qp, scale=1.0):
@@ -80,7 +80,7 @@ def test_rows_match_brute_force_prediction(order):
     qd = states[:, :, 1] if order >= 2 else u                # velocity at tau_i^-
     resid = np.einsum('iab,ib->ia', J, qd) - s[:, None] * v - ec     # K e_c unscaled
     if order == 2:                     # (19) as printed: K e_c inside X', scaled by s
-        scaled = PredictiveQP(qp.h, LIMITS, 3, 'elbow_height', False, clik_scaled=True)
+        scaled = PredictiveQP(qp.h, LIMITS, 3, 'elbow_height', clik_scaled=True)
         scaled.update(z, J, v, ec, Je, rate)
         np.testing.assert_allclose(
             (scaled.A1 @ x - scaled.b1).reshape(qp.p, 3),
@@ -109,15 +109,14 @@ def test_affine_bounds_equal_direct_evaluation():
         np.testing.assert_allclose(qp.data.u, u_aff, atol=1e-12)
 
 
-@pytest.mark.parametrize('hierarchical', [False, True])
-def test_update_path_equals_fresh_build(hierarchical):
+def test_update_path_equals_fresh_build():
     rng = np.random.default_rng(7)
-    warm = make_qp(hierarchical=hierarchical)
+    warm = make_qp()
     data = [tick_data(rng, warm) for _ in range(3)]
     for d in data:
         warm.update(*d)
         warm.set_weighted_cost(WEIGHTS)
-    fresh = make_qp(hierarchical=hierarchical)
+    fresh = make_qp()
     fresh.update(*data[-1])
     fresh.set_weighted_cost(WEIGHTS)
     for name in ('P', 'q', 'A', 'l', 'u'):
@@ -234,7 +233,7 @@ def test_first_move_ramp_bound_against_brute_force():
     rng = np.random.default_rng(5)
     for order in (2, 3):
         h = make_horizon(order, parabolic_instants(3, 0.1, T))
-        qp = PredictiveQP(h, LIMITS, 3, 'elbow_height', False, move_rate=True)
+        qp = PredictiveQP(h, LIMITS, 3, 'elbow_height', move_rate=True)
         z, J, v, ec, Je, rate = tick_data(rng, qp)
         qp.update(z, J, v, ec, Je, rate)
         n = qp.n

@@ -103,8 +103,7 @@ class PredictiveIK:
         self.hierarchical = ik.formulation == 'hierarchical'
         move_rate = self.bounds_move_rate and ik.order >= 2
         self.qp = PredictiveQP(self.horizon, self.limits, self.m, ik.secondary_task,
-                               hierarchical=False, clik_scaled=ik.clik_scaled,
-                               move_rate=move_rate)
+                               clik_scaled=ik.clik_scaled, move_rate=move_rate)
         p, n, r = self.horizon.p, self.n, ik.order
         if getattr(kin, 'max_batch', p + 1) < p + 1:
             raise InputError(f'kinematics max_batch must be >= {p + 1}, got {kin.max_batch}')

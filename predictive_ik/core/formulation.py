@@ -9,7 +9,7 @@ Constraints: input bounds (the first move also within qddd_max T of the last app
 ``set_move_rate``), s in [0, 1], (22) at every instant and derivative d < r, and the
 linearised viability (26). Their matrices are constant (kron of scalar horizon matrices with I_n,
 constant viability slopes), so only their bounds change from tick to tick; the hierarchical form
-(20) appends lock rows ``A_j x in A_j x_j* +- tol`` for the earlier levels.
+(20) is solved over the same rows level by level (core/hierarchy.py).
 
 The condensed form was kept over the sparse state-space form (states as variables with equality
 dynamics), measured by scripts/benchmark_formulations.py on X1 (T_tot 1 s, p = 3, 500 ticks):
@@ -52,14 +52,13 @@ class PredictiveQP:
         limits: joint limits and viability slopes.
         task_dim: m, 3 (position) or 6 (pose).
         secondary: 'elbow_height', 'joint_range', 'minimum_norm' or 'none'.
-        hierarchical: append lock rows for the lexicographic form (20).
         clik_scaled: K e_c inside X' and scaled by s as (19) (else added unscaled).
         move_rate: the caller bounds the first move with ``set_first_move`` every tick
             (r = 2: its rate; r = 2 and 3: the velocity ramp at tau_1).
     """
 
     def __init__(self, horizon: Horizon, limits: JointLimits, task_dim: int, secondary: str,
-                 hierarchical: bool, clik_scaled: bool = False, move_rate: bool = False):
+                 clik_scaled: bool = False, move_rate: bool = False):
         h = horizon
         n, r, p, c, m = limits.n, h.order, h.p, h.c, task_dim
         self.h, self.limits = h, limits
@@ -67,7 +66,6 @@ class PredictiveQP:
         self.nu = n * c
         self.nv = self.nu + p
         self.secondary = secondary
-        self.hierarchical = hierarchical
         self.clik_scaled = clik_scaled
         eye = np.eye(n)
         # Scalar matrices of the derivative d at the instants (d = r is the held input).
@@ -126,19 +124,8 @@ class PredictiveQP:
                 blocks.append(blk)
         self._bounds_end = sum(b.shape[0] for b in blocks)
         self.n_fixed = self._bounds_end
-        self.lock_rows = {}
-        if hierarchical:
-            start = self.n_fixed
-            for name, A in (('task', self.A1), ('secondary', self.A3)):
-                self.lock_rows[name] = slice(start, start + A.shape[0])
-                start += A.shape[0]
-                blocks.append(np.zeros_like(A))
         A = np.vstack(blocks)
         a_mask = A != 0.0
-        if hierarchical:
-            a_mask[self.lock_rows['task']] = self._task_mask()
-            a_mask[self.lock_rows['secondary']] = self.A3 != 0.0 if secondary != 'elbow_height' \
-                else self._secondary_mask()
         self.data = QPData(np.ones((self.nv, self.nv), dtype=bool), a_mask)
         self.data.A[:] = A
         self.data.n_bounds = self.nv
@@ -236,18 +223,6 @@ class PredictiveQP:
         """
         kernels.weighted_cost(self.R, self.b, self._row_w, self._n_varying, self._P_const,
                               self.data.P, self.data.q)
-
-    def _task_mask(self) -> np.ndarray:
-        mask = np.zeros((self.p * self.m, self.nv), dtype=bool)
-        u = (self.F1s != 0.0)[:, None, :, None] & np.ones((1, self.m, 1, self.n), dtype=bool)
-        mask[:, :self.nu] = u.reshape(self.p * self.m, self.nu)
-        mask[self._A1s_rows, self._A1s_cols] = True
-        return mask
-
-    def _secondary_mask(self) -> np.ndarray:
-        mask = np.zeros((self.p, self.nv), dtype=bool)
-        mask[:, :self.nu] = np.repeat(self.F1s != 0.0, self.n, axis=1)
-        return mask
 
     def smoothing_rows(self):
         """Return the last level w4 (its velocity targets b4 are set per tick, see update).
@@ -432,19 +407,3 @@ class PredictiveQP:
         w, P_const = cached
         kernels.weighted_cost(self.R, self.b, w, self._n_varying, P_const, self.data.P,
                               self.data.q)
-
-    def lock(self, level: str, x: np.ndarray, tol: float) -> None:
-        """Keep level's residual within tol of its value at x in the later levels."""
-        d = self.data
-        if level == 'scaling':        # s in [s* - tol, s* + tol], kept inside [0, cap]
-            kernels.lock_box(x, self.nu, self.nv, tol, d.l, d.u)
-            return
-        rows, lock = self.level_rows[level], self.lock_rows[level]
-        kernels.lock_rows(self.R, rows.start, rows.stop - rows.start, x, tol, d.A, lock.start,
-                          d.l, d.u)
-
-    def unlock_all(self) -> None:
-        """Free every lock row (start of a tick in the hierarchical form)."""
-        for rows in self.lock_rows.values():
-            self.data.l[rows] = -np.inf
-            self.data.u[rows] = np.inf

@@ -180,29 +180,6 @@ def advance(x, u_lo, u_hi, z, phi_t, gamma, C_safe, h_safe, z_next, u):
 
 
 @njit(**JIT)
-def lock_rows(R, row0, count, x, tol, A, lock_row0, lo, hi):
-    """Lock rows of (20): A[lock] = R[level], lo, hi = R[level] x -+ tol."""
-    nv = R.shape[1]
-    for k in range(count):
-        acc = 0.0
-        for j in range(nv):
-            a = R[row0 + k, j]
-            A[lock_row0 + k, j] = a
-            acc += a * x[j]
-        lo[lock_row0 + k] = acc - tol
-        hi[lock_row0 + k] = acc + tol
-
-
-@njit(**JIT)
-def lock_box(x, start, stop, tol, lo, hi):
-    """Lock simple bounds of (20): x_i in [x*_i - tol, x*_i + tol] within [lo_i, hi_i]."""
-    for i in range(start, stop):
-        v = min(max(x[i], lo[i]), hi[i])
-        lo[i] = max(v - tol, lo[i])
-        hi[i] = min(v + tol, hi[i])
-
-
-@njit(**JIT)
 def _ramp_top(h, c, a0, g, inv_2j):
     """Largest u with c u + max(a0 + g u, 0)^2 inv_2j <= h (c, g > 0); -inf if none."""
     u = h / c

@@ -47,8 +47,8 @@ COMMON = {
 CONFIG_RANGES = {
     'ik.period': (1e-3, 1e-3), 'ik.order': (1, 3), 'ik.horizon': (1e-3, 10.0),
     'ik.instants': (1, MAX_INSTANTS), 'ik.clik_gain': (0.0, 1e4), 'ik.task_dim': (3, 6),
-    'ik.viability_rho': (1e-3, 1.0), 'ik.hierarchy_tolerance': (0.0, 1.0),
-    'ik.smoothing': (0.0, 1e6), 'ik.stop_time': (1e-3, 60.0), 'ik.tie_release': (0.0, 1.0),
+    'ik.viability_rho': (1e-3, 1.0),
+    'ik.smoothing': (0.0, 1e6), 'ik.stop_time': (1e-3, 60.0),
     'solver.eps_abs': (1e-12, 1.0), 'solver.eps_rel': (1e-12, 1.0),
     'solver.max_iter': (1, 1_000_000), 'solver.time_limit': (0.0, 1.0),
     'sim.payload_mass': (0.0, 100.0), 'sim.inertia_error': (-0.9, 10.0),
