@@ -272,7 +272,7 @@ class NullSpaceHierarchy:
         self._P4 = self._R4.T @ self._R4
         self._q4 = np.zeros(nv)
         self._PN = np.zeros((nv, nv))
-        #: per level: ticks solved, ticks whose level failed (the earlier levels' x is kept)
+        #: per level: ticks on which it failed (the earlier levels' x is kept)
         self.failed = {lv: 0 for lv in self.levels}
         #: later levels solved again with DAQP's proximal iterations
         self.retries = 0
@@ -285,9 +285,9 @@ class NullSpaceHierarchy:
         implied by the box and left out of the later levels (they are parallel to it, a
         degenerate set for DAQP).
 
-        Returns ok False only when level 1 fails. A later level that fails (never seen on
-        the path set) leaves x at the levels above, which meet every bound; its name is in
-        the status and it is counted in ``failed``.
+        Returns ok False only when level 1 fails. A later level that fails (rare: 0 on the
+        path set, at most 1 in 1000 ticks on X1) leaves x at the levels above, which meet
+        every bound; its name is in the status and it is counted in ``failed``.
         """
         t0 = time.perf_counter()
         qp, d = self.qp, self.qp.data
