@@ -35,6 +35,20 @@ def motion(log, t_tot):
     return log.sigma < t_tot
 
 
+def _certificate(ctl, released):
+    """KKT certificate of the tick's QP at ctl.x (core.certificate).
+
+    The rows at tau_1 folded into the box of u_1 are implied by it (set_first_move) unless the
+    tick released the box; left in, the box and a position row can be active together
+    (dependent rows).
+    """
+    d = ctl.qp.data
+    keep = np.ones(d.A.shape[0], dtype=bool)
+    if not released:
+        keep[ctl.qp.folded_rows] = False
+    return kkt_certificate(d.P, d.q, d.A[keep], d.l[keep], d.u[keep], ctl.x)
+
+
 def checked_run(kin, q0, cfg, t_tot, t_max, every=25):
     """Run X1 tick by tick, checking the QP against a direct KKT solve.
 
@@ -54,12 +68,7 @@ def checked_run(kin, q0, cfg, t_tot, t_max, every=25):
         rows['tcp'].append(kin.tcp(cmd.q))
         if k % every == 0 and cmd.status == 'ok':
             d = ctl.qp.data
-            # the rows at tau_1 folded into the box of u_1 are implied by it (set_first_move);
-            # left in, the box and a position row can be active together (dependent rows)
-            keep = np.ones(d.A.shape[0], dtype=bool)
-            if ctl.stats.rate_releases == releases:    # not after a release (full box)
-                keep[ctl.qp.folded_rows] = False
-            cert = kkt_certificate(d.P, d.q, d.A[keep], d.l[keep], d.u[keep], ctl.x)
+            cert = _certificate(ctl, released=ctl.stats.rate_releases != releases)
             f_x, f_kkt = (0.5 * v @ d.P @ v + d.q @ v for v in (ctl.x, cert.x_kkt))
             moves.append((cert.ok, np.max(np.abs(cert.x_kkt[:ctl.n] - ctl.x[:ctl.n])),
                           (f_x - f_kkt) / max(abs(f_kkt), 1.0)))
@@ -260,13 +269,7 @@ def _backend_run(kin, q0, backend, ticks=600, every=10):
         tcp.append(kin.tcp(cmd.q))
         q.append(cmd.q.copy()), qd.append(cmd.qd.copy()), qdd.append(cmd.qdd.copy())
         if k % every == 0 and cmd.status == 'ok':
-            d = ctl.qp.data
-            # the rows at tau_1 folded into the box of u_1 are implied by it (set_first_move);
-            # left in, the box and a position row can be active together (dependent rows)
-            keep = np.ones(d.A.shape[0], dtype=bool)
-            if ctl.stats.rate_releases == releases:    # not after a release (full box)
-                keep[ctl.qp.folded_rows] = False
-            cert = kkt_certificate(d.P, d.q, d.A[keep], d.l[keep], d.u[keep], ctl.x)
+            cert = _certificate(ctl, released=ctl.stats.rate_releases != releases)
             gaps.append(np.max(np.abs(cert.x_kkt[:ctl.n] - ctl.x[:ctl.n])))
     log = type('Log', (), dict(q=np.array(q), qd=np.array(qd), qdd=np.array(qdd)))
     assert_within_limits(log, cfg.robot)      # both: the braking fallback guarantees it

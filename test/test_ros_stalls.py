@@ -36,18 +36,27 @@ def _status_after(env, status, predicate):
     return status_dict(status[-1])
 
 
+def _tracking(env, t_tot):
+    """Start an IK node, send the line at t_tot and wait until it tracks past sigma 0.3 s.
+
+    Returns (ik node, status messages, end point of the line).
+    """
+    ik = ik_node(env)
+    status = env.probe().listen('predictive_ik/status', DiagnosticArray)
+    pub = path_publisher(env)
+    assert env.spin_until(lambda: ik.have_state and ik.ticks > 20, TIMEOUT)
+    pts, end = _line()
+    pub.publish(path_msg(pts, t_tot))
+    assert env.spin_until(lambda: ik.state == 'tracking' and ik.ctl.cmd.sigma > 0.3,
+                          TIMEOUT)
+    return ik, status, end
+
+
 @pytest.mark.parametrize('what', ['joint_states', 'commands'])
 def test_a_30_ms_stall_while_tracking_does_not_cost_the_path(what):
     with RosEnv() as env:
         plant = env.add(EchoPlant(env.context, env.namespace, continuing=True))
-        ik = ik_node(env)
-        status = env.probe().listen('predictive_ik/status', DiagnosticArray)
-        pub = path_publisher(env)
-        assert env.spin_until(lambda: ik.have_state and ik.ticks > 20, TIMEOUT)
-        pts, end = _line()
-        pub.publish(path_msg(pts, 1.0))
-        assert env.spin_until(lambda: ik.state == 'tracking' and ik.ctl.cmd.sigma > 0.3,
-                              TIMEOUT)
+        ik, status, end = _tracking(env, 1.0)
         f = ik.follower
         gaps0, ticks0 = f.state_gaps, f.tick_gaps
         staller = env.node('staller')
@@ -86,14 +95,7 @@ def test_a_30_ms_stall_while_tracking_does_not_cost_the_path(what):
 def test_sustained_drift_stops_safely():
     with RosEnv() as env:
         plant = env.add(EchoPlant(env.context, env.namespace))
-        ik = ik_node(env)
-        status = env.probe().listen('predictive_ik/status', DiagnosticArray)
-        pub = path_publisher(env)
-        assert env.spin_until(lambda: ik.have_state and ik.ticks > 20, TIMEOUT)
-        pts, _ = _line()
-        pub.publish(path_msg(pts, 1.5))
-        assert env.spin_until(lambda: ik.state == 'tracking' and ik.ctl.cmd.sigma > 0.3,
-                              TIMEOUT)
+        ik, status, _ = _tracking(env, 1.5)
         plant.offset[4] = 0.1               # iiwa_3 measured 0.1 rad off, and stays so
         assert env.spin_until(lambda: ik.state == 'stopping', TIMEOUT), list(ik.events)
         assert ik.stop_records[-1]['reason'] == 'drift'

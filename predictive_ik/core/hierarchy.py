@@ -126,8 +126,8 @@ def null_space_update(Rp, N, d, tol, W, Q, v, N_out):
 
 
 @njit(cache=True, nogil=True)
-def level_problem(R, b, r0, r1, N, d, x, P4, q4, PN, c_ptr, c_col, c_val, lo_c, hi_c, slack,
-                  eps, ident, screen, H, f, A, hi, lo, RN, res):
+def level_problem(R, b, r0, r1, N, d, x, P4, q4, PN, g4, c_ptr, c_col, c_val, lo_c, hi_c,
+                  slack, eps, ident, screen, H, f, A, hi, lo, RN, res):
     """Write level [r0, r1) of R as a QP in z (module doc); returns the number of rows kept.
 
     H (d x d, flat) = RN' RN + eps N' P4 N + ident I, f = RN' (R x - b) + eps N' (P4 x + q4),
@@ -148,8 +148,12 @@ def level_problem(R, b, r0, r1, N, d, x, P4, q4, PN, c_ptr, c_col, c_val, lo_c, 
             for k in range(nv):
                 acc += R[r0 + a, k] * N[k, c]
             RN[a, c] = acc
-    if eps > 0.0:                 # PN = P4 N[:, :d]
+    if eps > 0.0:                 # PN = P4 N[:, :d], g4 = P4 x + q4 (the last level's gradient)
         for k in range(nv):
+            g = q4[k]
+            for kk in range(nv):
+                g += P4[k, kk] * x[kk]
+            g4[k] = g
             for c in range(d):
                 acc = 0.0
                 for kk in range(nv):
@@ -161,10 +165,7 @@ def level_problem(R, b, r0, r1, N, d, x, P4, q4, PN, c_ptr, c_col, c_val, lo_c, 
             acc += RN[a, i] * res[a]
         if eps > 0.0:
             for k in range(nv):
-                g = q4[k]
-                for kk in range(nv):
-                    g += P4[k, kk] * x[kk]
-                acc += eps * N[k, i] * g
+                acc += eps * N[k, i] * g4[k]
         f[i] = acc
         for j in range(i, d):
             acc = 0.0
@@ -272,11 +273,11 @@ class NullSpaceHierarchy:
         self._P4 = self._R4.T @ self._R4
         self._q4 = np.zeros(nv)
         self._PN = np.zeros((nv, nv))
+        self._g4 = np.zeros(nv)
         #: per level: ticks on which it failed (the earlier levels' x is kept)
         self.failed = {lv: 0 for lv in self.levels}
         #: later levels solved again with DAQP's proximal iterations
         self.retries = 0
-        self.dims = [nv] * len(self.levels)
 
     def solve(self, x_out: np.ndarray, folded: bool = False) -> QPResult:
         """Solve the levels in order; x_out gets the last level's solution.
@@ -317,7 +318,6 @@ class NullSpaceHierarchy:
             dim = null_space_update(qp.R[r0:r1], N, dim, RANK_TOL, self._W, self._Q, self._v,
                                     N2)
             N, N2 = N2, N
-            self.dims[k] = dim
             if dim == 0:
                 break
             r0, r1 = self._rows[k]
@@ -329,7 +329,7 @@ class NullSpaceHierarchy:
                     slack += DEGENERATE_SLACK
                 if attempt != 1:
                     m = level_problem(qp.R, qp.b, r0, r1, N, dim, x_out, self._P4, self._q4,
-                                      self._PN, self._c_ptr,
+                                      self._PN, self._g4, self._c_ptr,
                                       self._c_col, self._c_val, d.l, d.u, slack, eps,
                                       ident, self._screen, self._H, self._f, self._A, self._hi,
                                       self._lo, self._RN, self._res)
