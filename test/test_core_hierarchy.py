@@ -29,18 +29,26 @@ def q_x1(kin):
 
 
 def test_null_space_update_against_svd():
-    """N' spans {z : R N z = 0} (orthonormal), for a full-rank and a rank-deficient R."""
+    """The trailing basis rows span {x : R x = 0} (orthonormal), for full and deficient rank.
+
+    Also after a first level: the rows left by R1 are reflected for R2 within their span.
+    """
     rng = np.random.default_rng(3)
-    nv, d = 12, 12
-    N = np.eye(nv)
+    nv = 12
     for R in (rng.normal(size=(4, nv)), np.vstack([rng.normal(size=(2, nv))] * 2)):
-        W, Q, v, out = np.zeros((nv, 4)), np.zeros((nv, nv)), np.zeros(nv), np.zeros((nv, nv))
-        dn = null_space_update(R, N, d, RANK_TOL, W, Q, v, out)
-        rank = np.linalg.matrix_rank(R)
-        assert dn == nv - rank
-        basis = out[:, :dn]
+        NT, Wt, v, w = np.eye(nv), np.zeros((4, nv)), np.zeros(nv), np.zeros(nv)
+        rank = null_space_update(R, NT, 0, nv, RANK_TOL, Wt, v, w)
+        assert rank == np.linalg.matrix_rank(R)
+        basis = NT[rank:].T
         np.testing.assert_allclose(R @ basis, 0.0, atol=1e-12)
-        np.testing.assert_allclose(basis.T @ basis, np.eye(dn), atol=1e-12)
+        np.testing.assert_allclose(basis.T @ basis, np.eye(nv - rank), atol=1e-12)
+        R2 = rng.normal(size=(3, nv))
+        rank2 = null_space_update(R2, NT, rank, nv - rank, RANK_TOL, Wt, v, w)
+        assert rank2 == 3
+        basis2 = NT[rank + rank2:].T
+        np.testing.assert_allclose(np.vstack([R, R2]) @ basis2, 0.0, atol=1e-12)
+        np.testing.assert_allclose(basis2.T @ basis2, np.eye(nv - rank - 3), atol=1e-12)
+        assert np.linalg.matrix_rank(np.vstack([R, R2, basis2.T])) == nv
 
 
 def _kkt_gap(qp, x, level, earlier, active_tol=1e-6):

@@ -59,43 +59,51 @@ DAQP_LEVEL = {'iter_limit': 2000, 'primal_tol': 1e-9}
 #: DEGENERATE_SLACK more (the QP's bounds lie BOUND_MARGIN = 1e-6 inside the limits).
 RETRY = ({}, {'eps_prox': 1e-6}, {})
 DEGENERATE_SLACK = 1e-6
+#: LLVM fast-math flags of the dense products: reassociated sums (SIMD) and fused multiply-adds;
+#: no assumption about inf or nan (the bounds may be infinite).
+FAST = {'reassoc', 'contract'}
 
 
-@njit(cache=True, nogil=True)
-def null_space_update(Rp, N, d, tol, W, Q, v, N_out):
-    """N_out[:, :d'] = N[:, :d] Q2: a basis of {z : Rp N z = 0} in x-space; returns d'.
+@njit(cache=True, nogil=True, fastmath=FAST)
+def _dot(a, b):
+    """a' b of two contiguous vectors (SIMD: the sum may be reassociated)."""
+    acc = 0.0
+    for k in range(a.shape[0]):
+        acc += a[k] * b[k]
+    return acc
 
-    Householder QR of (Rp N)' = Q R (d x r); the columns of Q past the rank span the null
-    space. A column whose remaining norm is below tol max|Rp N| is dependent and skipped.
-    W (>= d x r), Q (>= d x d), v (>= d) are work arrays.
+
+@njit(cache=True, nogil=True, fastmath=FAST)
+def null_space_update(R, NT, off, d, tol, Wt, v, w):
+    """Reflect the basis rows NT[off:off + d] so that the trailing ones span R's null space.
+
+    The rows NT[off:off + d] (orthonormal, in x-space) span the null space of the levels
+    above. Householder QR of W = (R N)' (d x r, kept as Wt = R N, r x d), with each reflector
+    I - 2 v v' / v'v also applied to the basis: N <- N H. Returns the rank k of R N; the rows
+    NT[off + k:off + d] then span {x in span N : R x = 0}. A column whose remaining norm is
+    below tol max|R N| is dependent and skipped. Wt (>= r x d), v (>= d), w (>= nv) are work.
     """
-    r, nv = Rp.shape
+    r, nv = R.shape
     scale = 0.0
-    for i in range(d):
-        for j in range(r):
-            acc = 0.0
-            for k in range(nv):
-                acc += Rp[j, k] * N[k, i]
-            W[i, j] = acc
-            if abs(acc) > scale:
-                scale = abs(acc)
-    for i in range(d):
-        for j in range(d):
-            Q[i, j] = 1.0 if i == j else 0.0
+    for j in range(r):
+        for i in range(d):
+            acc = _dot(R[j], NT[off + i])
+            Wt[j, i] = acc
+            scale = max(scale, abs(acc))
     rank = 0
     for j in range(r):
         if rank >= d:
             break
         norm2 = 0.0
         for i in range(rank, d):
-            norm2 += W[i, j] ** 2
+            norm2 += Wt[j, i] ** 2
         norm = math.sqrt(norm2)
         if norm <= tol * scale or norm == 0.0:
             continue
-        alpha = -norm if W[rank, j] > 0.0 else norm
+        alpha = -norm if Wt[j, rank] > 0.0 else norm
         m = d - rank
         for i in range(m):
-            v[i] = W[rank + i, j]
+            v[i] = Wt[j, rank + i]
         v[0] -= alpha
         vv = 0.0
         for i in range(m):
@@ -103,81 +111,75 @@ def null_space_update(Rp, N, d, tol, W, Q, v, N_out):
         for jj in range(j + 1, r):
             dot = 0.0
             for i in range(m):
-                dot += v[i] * W[rank + i, jj]
+                dot += v[i] * Wt[jj, rank + i]
             g = 2.0 * dot / vv
             for i in range(m):
-                W[rank + i, jj] -= g * v[i]
-        for row in range(d):
-            dot = 0.0
-            for i in range(m):
-                dot += Q[row, rank + i] * v[i]
-            g = 2.0 * dot / vv
-            for i in range(m):
-                Q[row, rank + i] -= g * v[i]
+                Wt[jj, rank + i] -= g * v[i]
+        w[:nv] = 0.0
+        for i in range(m):
+            vi = v[i]
+            row = NT[off + rank + i]
+            for k in range(nv):
+                w[k] += vi * row[k]
+        for i in range(m):
+            g = 2.0 * v[i] / vv
+            row = NT[off + rank + i]
+            for k in range(nv):
+                row[k] -= g * w[k]
         rank += 1
-    dn = d - rank
-    for k in range(nv):
-        for c in range(dn):
-            acc = 0.0
-            for i in range(d):
-                acc += N[k, i] * Q[i, rank + c]
-            N_out[k, c] = acc
-    return dn
+    return rank
 
 
-@njit(cache=True, nogil=True)
-def level_problem(R, b, r0, r1, N, d, x, P4, q4, PN, g4, c_ptr, c_col, c_val, lo_c, hi_c,
-                  slack, eps, ident, screen, H, f, A, hi, lo, RN, res):
-    """Write level [r0, r1) of R as a QP in z (module doc); returns the number of rows kept.
+@njit(cache=True, nogil=True, fastmath=FAST)
+def level_cost(R, b, r0, r1, NT, off, d, x, P4, q4, eps, ident, H, f, RN, res, PN, g4):
+    """H (d x d, flat) and f of level [r0, r1) of R over x + N z (N' = NT[off:off + d]).
 
-    H (d x d, flat) = RN' RN + eps N' P4 N + ident I, f = RN' (R x - b) + eps N' (P4 x + q4),
-    with RN = R[r0:r1] N[:, :d]: the level plus eps times the last level 1/2 x' P4 x + q4' x
-    plus ident |z|^2 (a proximal term about the level above's solution); the
-    rows i of C (CSR: c_ptr, c_col, c_val) with screen[i] whose C_i N is not zero go to A
-    (m x d, flat), with the bounds lo_c - C_i x - slack and hi_c - C_i x + slack.
+    H = RN' RN + eps N' P4 N + ident I, f = RN' (R x - b) + eps N' (P4 x + q4), with
+    RN = R[r0:r1] N: the level plus eps times the last level 1/2 x' P4 x + q4' x plus
+    ident |z|^2 (a proximal term about the level above's solution). P4 is symmetric.
     """
     nr = r1 - r0
-    nv = N.shape[0]
+    nv = x.shape[0]
     for a in range(nr):
-        acc = -b[r0 + a]
-        for k in range(nv):
-            acc += R[r0 + a, k] * x[k]
-        res[a] = acc
+        res[a] = _dot(R[r0 + a], x) - b[r0 + a]
         for c in range(d):
-            acc = 0.0
-            for k in range(nv):
-                acc += R[r0 + a, k] * N[k, c]
-            RN[a, c] = acc
-    if eps > 0.0:                 # PN = P4 N[:, :d], g4 = P4 x + q4 (the last level's gradient)
+            RN[a, c] = _dot(R[r0 + a], NT[off + c])
+    if eps > 0.0:                        # PN' = N' P4 (rows), g4 = P4 x + q4
         for k in range(nv):
-            g = q4[k]
-            for kk in range(nv):
-                g += P4[k, kk] * x[kk]
-            g4[k] = g
-            for c in range(d):
-                acc = 0.0
-                for kk in range(nv):
-                    acc += P4[k, kk] * N[kk, c]
-                PN[k, c] = acc
+            g4[k] = q4[k] + _dot(P4[k], x)
+        for c in range(d):
+            basis = NT[off + c]
+            out = PN[c]
+            for k in range(nv):
+                out[k] = _dot(P4[k], basis)
     for i in range(d):
         acc = 0.0
         for a in range(nr):
             acc += RN[a, i] * res[a]
         if eps > 0.0:
-            for k in range(nv):
-                acc += eps * N[k, i] * g4[k]
+            acc += eps * _dot(NT[off + i], g4)
         f[i] = acc
         for j in range(i, d):
             acc = 0.0
             for a in range(nr):
                 acc += RN[a, i] * RN[a, j]
             if eps > 0.0:
-                for k in range(nv):
-                    acc += eps * N[k, i] * PN[k, j]
+                acc += eps * _dot(NT[off + i], PN[j])
             if i == j:
                 acc += ident
             H[i * d + j] = acc
             H[j * d + i] = acc
+
+
+@njit(cache=True, nogil=True)
+def level_rows(NT, off, d, x, c_ptr, c_col, c_val, lo_c, hi_c, slack, screen, A, hi, lo, kept,
+               lam_rows, lam0):
+    """The level's constraint rows in z; returns their number m.
+
+    The rows i of C (CSR: c_ptr, c_col, c_val) with screen[i] whose C_i N is not zero go to
+    A (m x d, flat), with the bounds lo_c - C_i x - slack and hi_c - C_i x + slack; kept[m]
+    = i, and lam0[m] = lam_rows[i] (the level's multipliers of the last tick, by row of C).
+    """
     m = 0
     for i in range(screen.shape[0]):
         if not screen[i]:
@@ -189,25 +191,35 @@ def level_problem(R, b, r0, r1, N, d, x, P4, q4, PN, g4, c_ptr, c_col, c_val, lo
         for c in range(d):
             acc = 0.0
             for e in range(c_ptr[i], c_ptr[i + 1]):
-                acc += c_val[e] * N[c_col[e], c]
+                acc += c_val[e] * NT[off + c, c_col[e]]
             A[m * d + c] = acc
             norm2 += acc * acc
         if norm2 <= ZERO_ROW * ZERO_ROW:
             continue
         hi[m] = min(hi_c[i] - cx + slack, 1e30)
         lo[m] = max(lo_c[i] - cx - slack, -1e30)
+        kept[m] = i
+        lam0[m] = lam_rows[i]
         m += 1
     return m
 
 
 @njit(cache=True, nogil=True)
-def add_step(x, N, d, z):
-    """Add the level's step to x: x += N[:, :d] z."""
-    for k in range(x.shape[0]):
-        acc = 0.0
-        for c in range(d):
-            acc += N[k, c] * z[c]
-        x[k] += acc
+def keep_multipliers(lam, kept, m, lam_rows):
+    """lam_rows[kept[j]] = lam[j] for the m rows of the level, 0 for the others."""
+    lam_rows[:] = 0.0
+    for j in range(m):
+        lam_rows[kept[j]] = lam[j]
+
+
+@njit(cache=True, nogil=True, fastmath=FAST)
+def add_step(x, NT, off, d, z):
+    """Add the level's step to x: x += N z, N' = NT[off:off + d]."""
+    for c in range(d):
+        zc = z[c]
+        row = NT[off + c]
+        for k in range(x.shape[0]):
+            x[k] += zc * row[k]
 
 
 @njit(cache=True, nogil=True)
@@ -252,17 +264,20 @@ class NullSpaceHierarchy:
             self._reach_hi = np.nan_to_num(pos @ box_hi + neg @ box_lo, nan=np.inf)
             self._reach_lo = np.nan_to_num(pos @ box_lo + neg @ box_hi, nan=-np.inf)
         self._screen = np.zeros(nc, dtype=np.bool_)
-        self._N = np.zeros((nv, nv))
-        self._N2 = np.zeros((nv, nv))
-        self._W = np.zeros((nv, r_max))
-        self._Q = np.zeros((nv, nv))
+        self._NT = np.zeros((nv, nv))    # rows: the basis vectors of the null spaces (x-space)
+        self._Wt = np.zeros((r_max, nv))
         self._v = np.zeros(nv)
+        self._w = np.zeros(nv)
         self._H = np.zeros(nv * nv)
         self._f = np.zeros(nv)
         self._A = np.zeros(nc * nv)
         self._hi = np.zeros(nc)
         self._lo = np.zeros(nc)
         self._sense = np.zeros(nc, dtype=np.int32)
+        self._kept = np.zeros(nc, dtype=np.intp)
+        self._lam0 = np.zeros(nc)
+        #: per later level: its multipliers of the last tick by row of C (DAQP's dual start)
+        self._lam_rows = np.zeros((len(self.levels), nc))
         self._RN = np.zeros((r_max, nv))
         self._res = np.zeros(r_max)
         self._eye = np.eye(nv)
@@ -270,7 +285,7 @@ class NullSpaceHierarchy:
         r0, r1 = self._rows[-1]
         self._R4 = qp.R[r0:r1]
         self._b4 = qp.b[r0:r1]
-        self._P4 = self._R4.T @ self._R4
+        self._P4 = np.ascontiguousarray(self._R4.T @ self._R4)
         self._q4 = np.zeros(nv)
         self._PN = np.zeros((nv, nv))
         self._g4 = np.zeros(nv)
@@ -307,42 +322,48 @@ class NullSpaceHierarchy:
         np.negative(self._q4, out=self._q4)
         if folded:
             self._screen[qp.folded_rows] = False
-        N, N2 = self._N, self._N2
-        N[:] = self._eye
-        dim = self.nv
+        NT = self._NT
+        NT[:] = self._eye
+        off, dim = 0, self.nv
         status = 'ok'
         last = len(self.levels) - 1
         slack = 0.0
         for k in range(1, len(self.levels)):
             r0, r1 = self._rows[k - 1]
-            dim = null_space_update(qp.R[r0:r1], N, dim, RANK_TOL, self._W, self._Q, self._v,
-                                    N2)
-            N, N2 = N2, N
+            rank = null_space_update(qp.R[r0:r1], NT, off, dim, RANK_TOL, self._Wt, self._v,
+                                     self._w)
+            off, dim = off + rank, dim - rank
             if dim == 0:
                 break
-            r0, r1 = self._rows[k]
-            ident, eps = (0.0, 0.0) if k == last else LEVEL_PROXIMAL[self.levels[k]]
+            if k == last:               # the last level: 1/2 x' P4 x + q4' x itself
+                r0 = r1 = 0
+                ident, eps = 0.0, 1.0
+            else:
+                r0, r1 = self._rows[k]
+                ident, eps = LEVEL_PROXIMAL[self.levels[k]]
+            level_cost(qp.R, qp.b, r0, r1, NT, off, dim, x_out, self._P4, self._q4, eps, ident,
+                       self._H, self._f, self._RN, self._res, self._PN, self._g4)
             slack += LEVEL_SLACK
             flag, z = 0, None
             for attempt in range(3):    # as is; DAQP's proximal iterations; relaxed bounds
                 if attempt == 2:
                     slack += DEGENERATE_SLACK
                 if attempt != 1:
-                    m = level_problem(qp.R, qp.b, r0, r1, N, dim, x_out, self._P4, self._q4,
-                                      self._PN, self._g4, self._c_ptr,
-                                      self._c_col, self._c_val, d.l, d.u, slack, eps,
-                                      ident, self._screen, self._H, self._f, self._A, self._hi,
-                                      self._lo, self._RN, self._res)
-                z, _, flag, _ = self._daqp.solve(
+                    m = level_rows(NT, off, dim, x_out, self._c_ptr, self._c_col, self._c_val,
+                                   d.l, d.u, slack, self._screen, self._A, self._hi, self._lo,
+                                   self._kept, self._lam_rows[k], self._lam0)
+                warm = {'dual_start': self._lam0[:m]} if attempt == 0 else {}
+                z, _, flag, info = self._daqp.solve(
                     self._H[:dim * dim].reshape(dim, dim), self._f[:dim],
                     self._A[:m * dim].reshape(m, dim), self._hi[:m], self._lo[:m],
-                    self._sense[:m], **DAQP_LEVEL, **RETRY[attempt])
+                    self._sense[:m], **DAQP_LEVEL, **RETRY[attempt], **warm)
                 if flag in (1, 2):
+                    keep_multipliers(info['lam'], self._kept, m, self._lam_rows[k])
                     break
                 self.retries += 1
             if flag not in (1, 2) or not math.isfinite(np.add.reduce(z)):
                 self.failed[self.levels[k]] += 1
                 status = f'{self.levels[k]}:daqp:{flag}'
                 break
-            add_step(x_out, N, dim, z)
+            add_step(x_out, NT, off, dim, z)
         return QPResult(True, status, 0, time.perf_counter() - t0)
