@@ -59,6 +59,9 @@ DAQP_LEVEL = {'iter_limit': 2000, 'primal_tol': 1e-9}
 #: DEGENERATE_SLACK more (the QP's bounds lie BOUND_MARGIN = 1e-6 inside the limits).
 RETRY = ({}, {'eps_prox': 1e-6}, {})
 DEGENERATE_SLACK = 1e-6
+#: The scaling level is not solved when every s_i of the task level's solution is within this
+#: of its upper bound [-]: its solution is then z = 0 (module doc). DAQP's primal tolerance.
+S_CAPPED = 1e-9
 #: LLVM fast-math flags of the dense products: reassociated sums (SIMD) and fused multiply-adds;
 #: no assumption about inf or nan (the bounds may be infinite).
 FAST = {'reassoc', 'contract'}
@@ -293,6 +296,9 @@ class NullSpaceHierarchy:
         self.failed = {lv: 0 for lv in self.levels}
         #: later levels solved again with DAQP's proximal iterations
         self.retries = 0
+        self._s_gap = np.zeros(qp.nv - qp.nu)
+        #: per level: ticks on which it was at its minimum already and not solved
+        self.skipped = {lv: 0 for lv in self.levels}
 
     def solve(self, x_out: np.ndarray, folded: bool = False) -> QPResult:
         """Solve the levels in order; x_out gets the last level's solution.
@@ -322,6 +328,10 @@ class NullSpaceHierarchy:
         np.negative(self._q4, out=self._q4)
         if folded:
             self._screen[qp.folded_rows] = False
+        # every s_i at its upper bound: no feasible z raises one, so the scaling level's
+        # minimiser nearest x (its ident |z|^2) is z = 0
+        np.subtract(d.u[qp.nu:qp.nv], x_out[qp.nu:qp.nv], out=self._s_gap)
+        s_capped = self._s_gap.max() <= S_CAPPED
         NT = self._NT
         NT[:] = self._eye
         off, dim = 0, self.nv
@@ -341,6 +351,9 @@ class NullSpaceHierarchy:
             else:
                 r0, r1 = self._rows[k]
                 ident, eps = LEVEL_PROXIMAL[self.levels[k]]
+            if self.levels[k] == 'scaling' and s_capped:
+                self.skipped['scaling'] += 1
+                continue
             level_cost(qp.R, qp.b, r0, r1, NT, off, dim, x_out, self._P4, self._q4, eps, ident,
                        self._H, self._f, self._RN, self._res, self._PN, self._g4)
             slack += LEVEL_SLACK
