@@ -189,9 +189,7 @@ def test_slow_path_runs_unscaled(kin, q_x1):
     assert distance_to_path(path_x1(), log.tcp).max() < 1e-4
 
 
-@pytest.mark.parametrize('order', [1, 2, pytest.param(3, marks=pytest.mark.xfail(
-    strict=True, reason='r = 3 leaves X1 by 4.6e-3 m in its first 0.4 s and scales to '
-                        'sigma 0.27 s (docs/hierarchy.md, still open)'))])
+@pytest.mark.parametrize('order', [1, 2, 3])
 def test_every_order_runs_within_limits(kin, q_x1, order):
     cfg = CFG.with_ik(order=order, formulation='weighted')
     log = run_closed_loop(make_controller(kin, cfg.robot, cfg.ik, cfg.solver),

@@ -42,6 +42,16 @@ PREVIEW_MIN_S = 0.05
 #: r = 2: bound the applied move's change, |u_1 - u_prev| <= qddd_max T (robot.qddd_max, the
 #: jerk bound): without it u_1, which acts for one period only, jumped between its bounds.
 MOVE_RATE = True
+#: r = 3: the CLIK term of (19) at tau_i from the error predicted there, K (e_c + tau_i de_c/dt),
+#: rather than K e_c at every instant. With jerk as the input the velocity answers a demand only
+#: after about tau_2, and K e_c alone then closes an unstable loop for K > 2 / tau_2 (78 1/s at
+#: p = 3; docs/deviations.md): X1 oscillated at 20 Hz between the acceleration bounds.
+PREDICTED_CORRECTION = True
+#: r = 3: preview at the current rate, sigma0 + s tau_i (ik.preview 'scaled'), whatever
+#: ik.preview says. The velocity at tau_1 is the state's, so the path is steered at tau_2 and
+#: later, and with the nominal preview those instants aimed at path points up to (1 - s) tau_i
+#: ahead: X1 at 2 s kept s_mean at 0.37 (docs/deviations.md).
+JERK_SCALED_PREVIEW = True
 #: Diagonal added to the singular Hessian of the task level of (20) for DAQP; it picks one of
 #: the level's minimisers, whose residual the later levels keep (core/hierarchy.py).
 LEVEL_REGULARISATION = 1e-9
@@ -137,8 +147,13 @@ class PredictiveIK:
         self._v = self._xd_des[1:] if self.m == 3 else np.zeros((p, self.m))
         self._sig_all = np.zeros(p + 1)
         self._inv_length = 1.0
-        self._scaled_preview = ik.preview == 'scaled'
+        self._scaled_preview = ik.preview == 'scaled' or (r == 3 and JERK_SCALED_PREVIEW)
         self._ec = np.zeros(self.m)
+        # the CLIK term per instant: K e_c for all (19), or K e(tau_i) at r = 3
+        self._predicted_correction = PREDICTED_CORRECTION and r == 3
+        self._ec_tau = np.zeros((p, self.m)) if self._predicted_correction \
+            else self._ec.reshape(1, self.m)
+        self._tau = self.horizon.tau
         self._Jm = kin.J[1:p + 1, :self.m, :]      # views: the kinematics writes them in place
         self._Jez = kin.Je[1:p + 1, 2, :]
         self._elbow_rate = np.zeros(p)
@@ -329,7 +344,9 @@ class PredictiveIK:
         """q_hat(tau_i) = Ls[0] z0 + Fs[0] plan (14), then kinematics at [q0, q_hat]."""
         kernels.predict_configurations(self._Ls0, self.z, self._half_F0, self.plan,
                                        self._plan_prev, self._Q)
-        self.kin.evaluate(self._Q, jacobians_from=1, poses_until=1)   # at q0: x, R for e_c
+        # at q0: x, R for e_c (and J for de_c/dt at r = 3)
+        self.kin.evaluate(self._Q, jacobians_from=0 if self._predicted_correction else 1,
+                          poses_until=1)
 
     def _task_terms(self, measured_tcp) -> None:
         """x'(sigma_i) of (19) at the previews, e_c at sigma0, |d eta / d sigma| for the elbow."""
@@ -349,6 +366,10 @@ class PredictiveIK:
         if m == 6:
             self._ec[3:] = rotation_error(self.R_des, kin.R[0])
         self._ec *= self.cfg.clik_gain
+        if self._predicted_correction:
+            kernels.predicted_correction(self._ec, self.cfg.clik_gain, self._tau,
+                                         self._xd_des[0], self.cmd.s, kin.J[0], self.z[:, 1],
+                                         self._ec_tau)
         if self.cfg.secondary_task == 'elbow_height':
             # |x'| = L |d eta / d sigma| for an arc-length path: the paper's elbow rate; like
             # x', it is per nominal second: scaled by the planned s_i, so that the arm stops
@@ -359,7 +380,7 @@ class PredictiveIK:
         self._predict_and_evaluate()
         self._task_terms(measured_tcp)
         qp = self.qp
-        qp.update(self.z, self._Jm, self._v, self._ec, self._Jez, self._elbow_rate)
+        qp.update(self.z, self._Jm, self._v, self._ec_tau, self._Jez, self._elbow_rate)
         bounded = self._first_move
         if bounded:
             qp.set_first_move(self.z, self._u, self._delta_u if self.move_rate else None)

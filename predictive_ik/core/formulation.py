@@ -27,9 +27,16 @@ from predictive_ik.core.qp import QPData
 #: Weights of the joint-velocity and min-norm parts of w4.
 VELOCITY_SHARE = 1.0
 MIN_NORM_SHARE = 1e-4
+#: r = 3: the velocity part of w4. With jerk as the input the velocity is damped only through
+#: the acceleration, and at 1 the jerk part kept null-space self-motion going at up to
+#: 1.7 rad/s for seconds after X1 (2 s) ended; at 100 the run comes to rest (docs/deviations.md).
+JERK_VELOCITY_SHARE = 100.0
 #: Bounds of (22) and (26) are tightened by this much [SI], so that a solution within the solver's
 #: primal tolerance still meets the true limits.
 BOUND_MARGIN = 1e-6
+#: r = 3: the jerk part of w4 is its integral over the horizon, each move weighted by the time
+#: it acts (relative to the first move's T), not the plain sum of squares; see smoothing_rows.
+JERK_INTEGRAL = True
 #: Level names, in priority order.
 LEVELS = ('task', 'scaling', 'secondary', 'smoothing')
 
@@ -67,6 +74,7 @@ class PredictiveQP:
         self.nv = self.nu + p
         self.secondary = secondary
         self.clik_scaled = clik_scaled
+        self._vel_share = JERK_VELOCITY_SHARE if r == 3 else VELOCITY_SHARE
         eye = np.eye(n)
         # Scalar matrices of the derivative d at the instants (d = r is the held input).
         self.Ls = [h.Ls[d] for d in range(r)] + [np.zeros((p, r))]
@@ -140,8 +148,8 @@ class PredictiveQP:
         self._zero_n = np.zeros(n)
         #: d a(tau_1) / d u_1: 1 at r = 2 (u_1 is the acceleration), T at r = 3
         self._ramp_gain = 1.0 if r == 2 else float(h.tbar[0])
-        self._ramp_rows, self._ramp_coef, self._ramp_inv_2j = self._first_instant_rows(
-            move_rate, 0.5 / limits.upper[3])
+        self._ramp_rows, self._ramp_coef, self._ramp_inv_2j, self._ramp_slope = \
+            self._first_instant_rows(move_rate, 0.5 / limits.upper[3])
         #: rows of (22)/(26) that set_first_move folds into the box of u_1 (implied by it)
         self.folded_rows = self._ramp_rows
         s0 = self._row_d[0]
@@ -195,7 +203,7 @@ class PredictiveQP:
         p, n = self.p, self.n
         w4 = self.level_rows['smoothing'].start
         self._vel_row0 = w4 + self._vel_rows.start
-        self._sqrt_vel = np.sqrt(VELOCITY_SHARE)
+        self._sqrt_vel = np.sqrt(self._vel_share)
         if self.secondary == 'joint_range':
             self._b3v = self.b3.reshape(p, n)
         self._row_w = np.zeros(self.R.shape[0])
@@ -239,8 +247,13 @@ class PredictiveQP:
         """
         p = self.p
         vel = np.zeros((p * self.n, self.nv))
-        vel[:, :self.nu] = np.sqrt(VELOCITY_SHARE) * np.kron(self.F1s, np.eye(self.n))
+        vel[:, :self.nu] = np.sqrt(self._vel_share) * np.kron(self.F1s, np.eye(self.n))
         norm = np.sqrt(MIN_NORM_SHARE) * np.eye(self.nv)   # ||u||^2 and ||1 - s||^2
+        if self.r == 3 and JERK_INTEGRAL:
+            # the jerk's integral over the horizon, sum_j dt_j / dt_1 ||u_j||^2
+            dt = np.diff(np.concatenate(([0.0], self.h.tbar)))
+            w = np.repeat(dt / dt[0], self.n)
+            norm[:self.nu, :self.nu] *= np.sqrt(w)[:, None]
         A4 = np.vstack([vel, norm])
         b4 = np.zeros(A4.shape[0])
         b4[-p:] = np.sqrt(MIN_NORM_SHARE)
@@ -255,11 +268,13 @@ class PredictiveQP:
             z0: (n, r) current state, z0[:, d] = q^(d).
             J: (p, m, n) task Jacobians at the predicted configurations q_hat(tau_i).
             v: (p, m) desired task velocities x'(sigma0 + tau_i) [m/s].
-            e_c_gain: (m,) CLIK term K e_c of (19) [m/s].
+            e_c_gain: (m,) CLIK term K e_c of (19), or (p, m) one per instant [m/s].
             Je_z: (p, n) elbow-height Jacobian rows at q_hat(tau_i) (elbow_height only).
             elbow_rate: (p,) desired elbow z velocity |d eta / d sigma| (elbow_height only).
         """
         elbow = self.secondary == 'elbow_height'
+        if e_c_gain.ndim == 1:
+            e_c_gain = e_c_gain.reshape(1, -1)
         kernels.fill_residuals(self.R, self.b, self.F1s, self.L1s, z0, J, v, e_c_gain,
                                self.clik_scaled, Je_z, elbow_rate,
                                self.level_rows['secondary'].start if elbow else -1,
@@ -350,35 +365,53 @@ class PredictiveQP:
         else:
             self._u1_lo[:] = self._in_lo
             self._u1_hi[:] = self._in_hi
-        if self._ramp_rows.size:
-            a0 = z0[:, 2] if self.r == 3 else self._zero_n
+        if not self._ramp_rows.size:
+            return
+        if self.r == 3:
+            kernels.jerk_ramp_bounds(self.data.l, self.data.u, self._ramp_rows,
+                                     self._ramp_coef, self._ramp_inv_2j, self._ramp_slope, z0,
+                                     self._ramp_gain, self._u1_lo, self._u1_hi)
+        else:
             kernels.ramp_bounds(self.data.l, self.data.u, self._ramp_rows, self._ramp_coef,
-                                self._ramp_inv_2j, a0, self._ramp_gain, self._u1_lo,
-                                self._u1_hi)
+                                self._ramp_inv_2j, self._zero_n, self._ramp_gain,
+                                self._u1_lo, self._u1_hi)
 
     def _first_instant_rows(self, ramp: bool, inv_2j: np.ndarray):
         """Rows of (22) and (26) at tau_1 that act on u_1 of one joint only.
 
-        Returns (rows, coef, inv): row rows[k] reads coef[k] u_1,j in [l, u] for the joint
-        j = k % n; inv[k] is 1 / (2 qddd_j) on the velocity rows (d = 1 and (26), with the
-        ramp) and 0 on the position rows (d = 0). Empty unless ramp and r >= 2.
+        Returns (rows, coef, inv, slope): row rows[k] reads coef[k] u_1,j in [l, u] for the
+        joint j = k % n, of e = qd - slope[k] q (slope 0 on the rows of (22), the line's
+        slope on (26)); inv[k] is 1 / (2 qddd_j) on the velocity rows (d = 1 and (26), with
+        the ramp) and 0 on the position rows (d = 0). At r = 3 the rows of (26) get
+        1 / (2 (qddd_j - |slope| qdd_max,j)) instead: the jerk left to turn the line's rate
+        e' = qdd - slope qd once |slope qdd| is spent (kernels.jerk_ramp_bounds). Empty
+        unless ramp and r >= 2.
         """
         n = self.n
-        none = np.zeros(0, dtype=np.intp), np.zeros(0), np.zeros(0)
+        none = np.zeros(0, dtype=np.intp), np.zeros(0), np.zeros(0), np.zeros(0)
         if not ramp or self.r < 2:
             return none
-        starts = [(self._row_d[0], False), (self._row_d[1], True)] + [
-            (s0, True) for s0, *_ in self._row_via]
-        rows, coef, inv = [], [], []
-        for s0, velocity in starts:
+        zero = np.zeros(n)
+        starts = [(self._row_d[0], False, zero), (self._row_d[1], True, zero)] + [
+            (s0, True, slope) for s0, slope, *_ in self._row_via]
+        jerk, acc = self.limits.upper[3], self.limits.upper[2]
+        rows, coef, inv, slopes = [], [], [], []
+        for s0, velocity, slope in starts:
             for j in range(n):
                 a = self.data.A[s0 + j]
                 if np.count_nonzero(a) != 1 or a[j] <= 0.0:
                     return none
                 rows.append(s0 + j)
                 coef.append(a[j])
-                inv.append(inv_2j[j] if velocity else 0.0)
-        return np.array(rows, dtype=np.intp), np.array(coef), np.array(inv)
+                slopes.append(slope[j])
+                if not velocity:
+                    inv.append(0.0)
+                elif self.r == 3:
+                    inv.append(0.5 / (jerk[j] - abs(slope[j]) * acc[j]))
+                else:
+                    inv.append(inv_2j[j])
+        return (np.array(rows, dtype=np.intp), np.array(coef), np.array(inv),
+                np.array(slopes))
 
     def release_first_move(self) -> None:
         """Give the first move its full input bounds back (22), without the ramp."""

@@ -47,7 +47,9 @@ def fill_residuals(R, b, F1s, L1s, z, J, v, ec, clik_scaled, Je_z, elbow_rate, e
     With qd_free[i] = L1s[i] z' (the free velocity at tau_i) and the moves u (c n) in x:
 
         w1 rows i m + a: R = F1s[i, c] J[i, a, :] over u_c, -(v[i, a] (+ K e_c,a)) on s_i;
-                         b = -J[i, a] qd_free[i] (+ K e_c,a if the correction is unscaled)
+                         b = -J[i, a] qd_free[i] (+ K e_c,a if the correction is unscaled),
+                         K e_c,a = ec[i, a] (one correction per instant) or ec[0, a] (one
+                         for all, (19))
         w3 rows (elbow_row0 >= 0): R = F1s[i, c] Je_z[i] over u_c,
                          b = -Je_z[i] qd_free[i] + elbow_rate[i]
         w4 rows vel_row0 + i n + j (r >= 2): b = -sqrt_vel qd_free[i, j]
@@ -57,7 +59,7 @@ def fill_residuals(R, b, F1s, L1s, z, J, v, ec, clik_scaled, Je_z, elbow_rate, e
         F1s: (p, c) forced response of qd; L1s: (p, r) free response of qd.
         z: (n, r) state z0.
         J: (p, m, n) task Jacobians at q_hat(tau_i); v: (p, m) x'(sigma_i) [m/s];
-            ec: (m,) K e_c [m/s].
+            ec: (p, m) or (1, m) K e_c [m/s].
         Je_z: (p, n) elbow-z Jacobian rows; elbow_rate: (p,) desired elbow z speed [m/s].
         nu: number of move variables c n; qd_free: (p, n) work array.
     """
@@ -71,6 +73,7 @@ def fill_residuals(R, b, F1s, L1s, z, J, v, ec, clik_scaled, Je_z, elbow_rate, e
                 acc += L1s[i, k] * z[j, k]
             qd_free[i, j] = acc
     for i in range(p):
+        ie = i if ec.shape[0] > 1 else 0
         for a in range(m):
             row = i * m + a
             for cc in range(c):
@@ -81,11 +84,11 @@ def fill_residuals(R, b, F1s, L1s, z, J, v, ec, clik_scaled, Je_z, elbow_rate, e
             for j in range(n):
                 acc += J[i, a, j] * qd_free[i, j]
             if clik_scaled:
-                R[row, nu + i] = -(v[i, a] + ec[a])
+                R[row, nu + i] = -(v[i, a] + ec[ie, a])
                 b[row] = -acc
             else:
                 R[row, nu + i] = -v[i, a]
-                b[row] = ec[a] - acc
+                b[row] = ec[ie, a] - acc
     if elbow_row0 >= 0:
         for i in range(p):
             row = elbow_row0 + i
@@ -218,3 +221,83 @@ def ramp_bounds(lo, hi, rows, coef, inv_2j, a0, gain, u1_lo, u1_hi):
             bot = -_ramp_top(g, c, -a0[j], gain, inv_2j[k])
             if bot > u1_lo[j]:
                 u1_lo[j] = bot
+
+
+@njit(**JIT)
+def _ramp_top_tick(h, c, a0, g, inv_2j, lin):
+    """Largest u with c u + max(w, 0)^2 inv_2j + max(w, 0) lin <= h, w = a0 + g u (c, g > 0)."""
+    u = h / c
+    if inv_2j == 0.0 or a0 + g * u <= 0.0:
+        return u                      # the ramp terms are inactive there
+    # w > 0: inv_2j w^2 + (c / g + lin) w - (h + c a0 / g) = 0, the positive root
+    rhs = h + c * a0 / g
+    if rhs < 0.0:
+        return -np.inf
+    bb = c / g + lin
+    w = 2.0 * rhs / (bb + np.sqrt(bb * bb + 4.0 * inv_2j * rhs))
+    return (w - a0) / g
+
+
+@njit(**JIT)
+def jerk_ramp_bounds(lo, hi, rows, coef, inv_2j, slope, z, tau1, u1_lo, u1_hi):
+    """Fold the rows at tau_1 into the bounds of u_1 at r = 3 (jerk input), with their own rate.
+
+    Row rows[k] (joint j = k % n) reads e = qd - slope_k q at tau_1 (slope 0: the velocity
+    row of (22); the line's slope: (26)) = c u_1 + free in [lo, hi]. Its rate at tau_1,
+    e' = qdd - slope_k qd = w0 + g u_1 with w0 = qdd0 - slope_k (qd0 + tau_1 qdd0) and
+    g = tau_1 - slope_k tau_1^2 / 2, can only be taken to 0 at the jerk left over,
+    j' = qddd - |slope_k| qdd_max, one period T = tau_1 at a time, so the row becomes
+
+        c u_1 + max(e', 0)^2 / (2 j') + max(e', 0) T / 2 <= hi   (and mirrored for lo)
+
+    (inv_2j[k] = 1 / (2 j'), 0 on the position rows), i.e. u_1 within [bot, top]. The set
+    e + e'^2 / (2 j') + |e'| T / 2 <= hi is invariant under jerks held for one period: with
+    |e'| >= j' T the full jerk keeps it, with |e'| < j' T the jerk that takes e' to 0 in one
+    period keeps e <= hi (measured without the T / 2 term: a box emptied from its own boundary
+    when e' reached 0 within a period, test_core_jerk).
+    """
+    n = u1_lo.shape[0]
+    half = 0.5 * tau1
+    for k in range(rows.shape[0]):
+        j = k % n
+        c = coef[k]
+        sl = slope[k]
+        w0 = z[j, 2] - sl * (z[j, 1] + tau1 * z[j, 2])
+        g = tau1 - sl * 0.5 * tau1 * tau1
+        lin = half if inv_2j[k] > 0.0 else 0.0
+        h = hi[rows[k]]
+        if h < np.inf:
+            top = _ramp_top_tick(h, c, w0, g, inv_2j[k], lin)
+            if top < u1_hi[j]:
+                u1_hi[j] = top
+        lo_k = -lo[rows[k]]
+        if lo_k < np.inf:
+            bot = -_ramp_top_tick(lo_k, c, -w0, g, inv_2j[k], lin)
+            if bot > u1_lo[j]:
+                u1_lo[j] = bot
+
+
+@njit(**JIT)
+def predicted_correction(ec_gain, gain, tau, xd0, s, J0, qd0, out):
+    """Write the CLIK term of (19) at each instant from the error predicted there (r = 3).
+
+        out[i] = K (e_c + tau_i de_c/dt),  de_c/dt = s x'(sigma0) - J(q0) qd0
+
+    (the angular rows, a >= 3: the desired orientation is fixed, de/dt = -omega).
+
+    Args:
+        ec_gain: (m,) K e_c [m/s]; gain: K [1/s]; tau: (p,) instants [s].
+        xd0: (3,) x'(sigma0) [m/s]; s: the scaling applied this tick.
+        J0: (>= m, n) task Jacobian at q0; qd0: (n,) joint velocity [rad/s].
+        out: (p, m) K e(tau_i) [m/s].
+    """
+    m = out.shape[1]
+    n = qd0.shape[0]
+    for a in range(m):
+        rate = 0.0
+        for j in range(n):
+            rate -= J0[a, j] * qd0[j]
+        if a < 3:
+            rate += s * xd0[a]
+        for i in range(tau.shape[0]):
+            out[i, a] = ec_gain[a] + gain * tau[i] * rate
