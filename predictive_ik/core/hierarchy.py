@@ -139,7 +139,8 @@ def level_cost(R, b, r0, r1, NT, off, d, x, P4, q4, eps, ident, H, f, RN, res, P
 
     H = RN' RN + eps N' P4 N + ident I, f = RN' (R x - b) + eps N' (P4 x + q4), with
     RN = R[r0:r1] N: the level plus eps times the last level 1/2 x' P4 x + q4' x plus
-    ident |z|^2 (a proximal term about the level above's solution). P4 is symmetric.
+    ident |z|^2 (a proximal term about the level above's solution), both divided by the
+    largest diagonal entry of H. P4 is symmetric.
     """
     nr = r1 - r0
     nv = x.shape[0]
@@ -172,6 +173,18 @@ def level_cost(R, b, r0, r1, NT, off, d, x, P4, q4, eps, ident, H, f, RN, res, P
                 acc += ident
             H[i * d + j] = acc
             H[j * d + i] = acc
+    # scaled to a unit largest diagonal (same minimiser): DAQP's tolerances are absolute, and
+    # the secondary level's H spans 1e-9 .. 2e-4 (X1 p = 5: warm-started solutions off their
+    # bounds by up to 1.9e-4 unscaled)
+    top = 0.0
+    for i in range(d):
+        top = max(top, H[i * d + i])
+    if top > 0.0:
+        inv = 1.0 / top
+        for i in range(d * d):
+            H[i] *= inv
+        for i in range(d):
+            f[i] *= inv
 
 
 @njit(cache=True, nogil=True)
