@@ -52,6 +52,11 @@ PREDICTED_CORRECTION = True
 #: later, and with the nominal preview those instants aimed at path points up to (1 - s) tau_i
 #: ahead: X1 at 2 s kept s_mean at 0.37 (docs/deviations.md).
 JERK_SCALED_PREVIEW = True
+#: r = 3: the QP's moves in the units of the acceleration step of one period, x = T u
+#: [rad/s^2] (PredictiveQP's move_unit), the same problem. In jerk units the moves' Hessian
+#: entries were 1e-4 to 10 against 1e7 for s, and DAQP stopped at its iteration limit on 21
+#: ticks of the figure-eight at 1 s (the path left by 3.4 cm).
+MOVE_UNIT = True
 #: Diagonal added to the singular Hessian of the task level of (20) for DAQP; it picks one of
 #: the level's minimisers, whose residual the later levels keep (core/hierarchy.py).
 LEVEL_REGULARISATION = 1e-9
@@ -112,8 +117,11 @@ class PredictiveIK:
         self.m = ik.task_dim
         self.hierarchical = ik.formulation == 'hierarchical'
         move_rate = self.bounds_move_rate and ik.order >= 2
+        move_unit = self.T if ik.order == 3 and MOVE_UNIT else 1.0
         self.qp = PredictiveQP(self.horizon, self.limits, self.m, ik.secondary_task,
-                               clik_scaled=ik.clik_scaled, move_rate=move_rate)
+                               clik_scaled=ik.clik_scaled, move_rate=move_rate,
+                               move_unit=move_unit)
+        self._move_scale = 1.0 / move_unit
         p, n, r = self.horizon.p, self.n, ik.order
         if getattr(kin, 'max_batch', p + 1) < p + 1:
             raise InputError(f'kinematics max_batch must be >= {p + 1}, got {kin.max_batch}')
@@ -136,7 +144,7 @@ class PredictiveIK:
         self._plan_prev = np.zeros((self.horizon.c, n))
         # q_hat of (18) from the mean of the last two plans (PREDICT_WITH_PLAN), else the free
         # response only
-        self._half_F0 = np.ascontiguousarray(0.5 * self.horizon.Fs[0] * PREDICT_WITH_PLAN)
+        self._half_F0 = np.ascontiguousarray(0.5 * self.qp.Fs[0] * PREDICT_WITH_PLAN)
         self._Ls0 = np.ascontiguousarray(self.horizon.Ls[0])
         self.x = np.zeros(self.qp.nv)
         self._s_plan = self.x[self.qp.nu:]
@@ -274,7 +282,8 @@ class PredictiveIK:
             if ok:
                 excess = kernels.advance(self.x, self._u_lo, self._u_hi, self.z,
                                          self.integrator.phi_t, self.integrator.gamma,
-                                         self._C_safe, self._h, self._z_next, self._u)
+                                         self._C_safe, self._h, self._z_next, self._u,
+                                         self._move_scale)
                 if excess > LIMIT_SLACK:
                     self._brake('unsafe')
                 else:

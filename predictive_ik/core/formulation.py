@@ -62,10 +62,15 @@ class PredictiveQP:
         clik_scaled: K e_c inside X' and scaled by s as (19) (else added unscaled).
         move_rate: the caller bounds the first move with ``set_first_move`` every tick
             (r = 2: its rate; r = 2 and 3: the velocity ramp at tau_1).
+        move_unit: Delta [s]: the QP's moves are x[:nu] = Delta u, the same problem in other
+            units (every u column of the rows divided by Delta, the input bounds times
+            Delta). At r = 3 the controller takes Delta = T, the acceleration step of one
+            period [rad/s^2]: the moves' Hessian entries then come near those of s (see
+            MOVE_UNIT in core/controller.py).
     """
 
     def __init__(self, horizon: Horizon, limits: JointLimits, task_dim: int, secondary: str,
-                 clik_scaled: bool = False, move_rate: bool = False):
+                 clik_scaled: bool = False, move_rate: bool = False, move_unit: float = 1.0):
         h = horizon
         n, r, p, c, m = limits.n, h.order, h.p, h.c, task_dim
         self.h, self.limits = h, limits
@@ -79,6 +84,10 @@ class PredictiveQP:
         # Scalar matrices of the derivative d at the instants (d = r is the held input).
         self.Ls = [h.Ls[d] for d in range(r)] + [np.zeros((p, r))]
         self.Fs = [h.Fs[d] for d in range(r)] + [input_selector(h)]
+        #: Delta: x[:nu] = Delta u
+        self.move_unit = float(move_unit)
+        if self.move_unit != 1.0:
+            self.Fs = [f / self.move_unit for f in self.Fs]
         self.F1s = self.Fs[1]
         self.L1s = self.Ls[1]
 
@@ -138,13 +147,14 @@ class PredictiveQP:
         self.data.A[:] = A
         self.data.n_bounds = self.nv
         self.data.n_static = self.n_fixed
-        self.data.l[:self.nu] = np.tile(limits.lower[r], c)
-        self.data.u[:self.nu] = np.tile(limits.upper[r], c)
+        self.data.l[:self.nu] = np.tile(limits.lower[r] * self.move_unit, c)
+        self.data.u[:self.nu] = np.tile(limits.upper[r] * self.move_unit, c)
         self.data.l[self.nu:self.nv] = 0.0
         self.data.u[self.nu:self.nv] = 1.0
         # the first move's box, views for set_move_rate (r-th derivative bounds of (22))
         self._u1_lo, self._u1_hi = self.data.l[:n], self.data.u[:n]
-        self._in_lo, self._in_hi = limits.lower[r].copy(), limits.upper[r].copy()
+        self._in_lo = limits.lower[r] * self.move_unit
+        self._in_hi = limits.upper[r] * self.move_unit
         self._zero_n = np.zeros(n)
         #: d a(tau_1) / d u_1: 1 at r = 2 (u_1 is the acceleration), T at r = 3
         self._ramp_gain = 1.0 if r == 2 else float(h.tbar[0])
@@ -254,6 +264,7 @@ class PredictiveQP:
             dt = np.diff(np.concatenate(([0.0], self.h.tbar)))
             w = np.repeat(dt / dt[0], self.n)
             norm[:self.nu, :self.nu] *= np.sqrt(w)[:, None]
+        norm[:, :self.nu] /= self.move_unit          # ||u||^2 in the units of x
         A4 = np.vstack([vel, norm])
         b4 = np.zeros(A4.shape[0])
         b4[-p:] = np.sqrt(MIN_NORM_SHARE)
@@ -370,7 +381,8 @@ class PredictiveQP:
         if self.r == 3:
             kernels.jerk_ramp_bounds(self.data.l, self.data.u, self._ramp_rows,
                                      self._ramp_coef, self._ramp_inv_2j, self._ramp_slope, z0,
-                                     self._ramp_gain, self._u1_lo, self._u1_hi)
+                                     self._ramp_gain, self.move_unit, self._u1_lo,
+                                     self._u1_hi)
         else:
             kernels.ramp_bounds(self.data.l, self.data.u, self._ramp_rows, self._ramp_coef,
                                 self._ramp_inv_2j, self._zero_n, self._ramp_gain,

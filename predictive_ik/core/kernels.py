@@ -152,15 +152,17 @@ def weighted_cost(R, b, w, n_varying, P_const, P, q):
 
 
 @njit(**JIT)
-def advance(x, u_lo, u_hi, z, phi_t, gamma, C_safe, h_safe, z_next, u):
-    """Apply the first move: u = clip(x[:n]), z_next = z Phi' + u gamma'; return max(C z_next - h).
+def advance(x, u_lo, u_hi, z, phi_t, gamma, C_safe, h_safe, z_next, u, scale=1.0):
+    """Apply the first move: u = clip(scale x[:n]), z_next = z Phi' + u gamma'; return C z - h.
 
-    The return value is the largest excess over the limits and viability lines (23)-(24)
-    (rows of C_safe on the joint-major z_next, see PredictiveIK._safety_rows) [SI].
+    scale = 1 / Delta turns the QP's move into the input (PredictiveQP's move_unit). The
+    return value, max(C z_next - h), is the largest excess over the limits and viability
+    lines (23)-(24) (rows of C_safe on the joint-major z_next, see PredictiveIK._safety_rows)
+    [SI].
     """
     n, r = z.shape
     for j in range(n):
-        v = x[j]
+        v = x[j] * scale
         if v > u_hi[j]:
             v = u_hi[j]
         if v < u_lo[j]:
@@ -239,18 +241,19 @@ def _ramp_top_tick(h, c, a0, g, inv_2j, lin):
 
 
 @njit(**JIT)
-def jerk_ramp_bounds(lo, hi, rows, coef, inv_2j, slope, z, tau1, u1_lo, u1_hi):
+def jerk_ramp_bounds(lo, hi, rows, coef, inv_2j, slope, z, tau1, move_unit, u1_lo, u1_hi):
     """Fold the rows at tau_1 into the bounds of u_1 at r = 3 (jerk input), with their own rate.
 
     Row rows[k] (joint j = k % n) reads e = qd - slope_k q at tau_1 (slope 0: the velocity
     row of (22); the line's slope: (26)) = c u_1 + free in [lo, hi]. Its rate at tau_1,
-    e' = qdd - slope_k qd = w0 + g u_1 with w0 = qdd0 - slope_k (qd0 + tau_1 qdd0) and
-    g = tau_1 - slope_k tau_1^2 / 2, can only be taken to 0 at the jerk left over,
+    e' = qdd - slope_k qd = w0 + g x_1 with w0 = qdd0 - slope_k (qd0 + tau_1 qdd0) and
+    g = (tau_1 - slope_k tau_1^2 / 2) / Delta (the move x_1 = Delta u_1, PredictiveQP's
+    move_unit), can only be taken to 0 at the jerk left over,
     j' = qddd - |slope_k| qdd_max, one period T = tau_1 at a time, so the row becomes
 
         c u_1 + max(e', 0)^2 / (2 j') + max(e', 0) T / 2 <= hi   (and mirrored for lo)
 
-    (inv_2j[k] = 1 / (2 j'), 0 on the position rows), i.e. u_1 within [bot, top]. The set
+    (inv_2j[k] = 1 / (2 j'), 0 on the position rows), i.e. x_1 within [bot, top]. The set
     e + e'^2 / (2 j') + |e'| T / 2 <= hi is invariant under jerks held for one period: with
     |e'| >= j' T the full jerk keeps it, with |e'| < j' T the jerk that takes e' to 0 in one
     period keeps e <= hi (measured without the T / 2 term: a box emptied from its own boundary
@@ -263,7 +266,7 @@ def jerk_ramp_bounds(lo, hi, rows, coef, inv_2j, slope, z, tau1, u1_lo, u1_hi):
         c = coef[k]
         sl = slope[k]
         w0 = z[j, 2] - sl * (z[j, 1] + tau1 * z[j, 2])
-        g = tau1 - sl * 0.5 * tau1 * tau1
+        g = (tau1 - sl * 0.5 * tau1 * tau1) / move_unit
         lin = half if inv_2j[k] > 0.0 else 0.0
         h = hi[rows[k]]
         if h < np.inf:
