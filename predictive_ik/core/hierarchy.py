@@ -69,7 +69,7 @@ FAST = {'reassoc', 'contract'}
 
 @njit(cache=True, nogil=True, fastmath=FAST)
 def _dot(a, b):
-    """a' b of two contiguous vectors (SIMD: the sum may be reassociated)."""
+    """Return a' b of two contiguous vectors (SIMD: the sum may be reassociated)."""
     acc = 0.0
     for k in range(a.shape[0]):
         acc += a[k] * b[k]
@@ -190,7 +190,7 @@ def level_cost(R, b, r0, r1, NT, off, d, x, P4, q4, eps, ident, H, f, RN, res, P
 @njit(cache=True, nogil=True)
 def level_rows(NT, off, d, x, c_ptr, c_col, c_val, lo_c, hi_c, slack, screen, A, hi, lo, kept,
                lam_rows, lam0):
-    """The level's constraint rows in z; returns their number m.
+    """Write the level's constraint rows in z; returns their number m.
 
     The rows i of C (CSR: c_ptr, c_col, c_val) with screen[i] whose C_i N is not zero go to
     A (m x d, flat), with the bounds lo_c - C_i x - slack and hi_c - C_i x + slack; kept[m]
@@ -236,6 +236,36 @@ def add_step(x, NT, off, d, z):
         row = NT[off + c]
         for k in range(x.shape[0]):
             x[k] += zc * row[k]
+
+
+@njit(cache=True, nogil=True)
+def prepare_level(R, b, above, rows, solve, tol, NT, geom, x, P4, q4, eps, ident, c_ptr, c_col,
+                  c_val, lo_c, hi_c, slack, screen, lam_rows, work):
+    """One call per later level: the null space below the level above, then the level's QP.
+
+    above, rows: (start, stop) of the level above's rows and of this level's in R (rows
+    (0, 0): the last level, 1/2 x' P4 x + q4' x); geom = [off, dim] of the basis rows in NT,
+    updated here. With solve False only the null space is updated. work = (Wt, v, w, H, f, RN,
+    res, PN, g4, A, hi, lo, kept, lam0). Returns the level's rows m (0: nothing to solve).
+    """
+    Wt, v, w, H, f, RN, res, PN, g4, A, hi, lo, kept, lam0 = work
+    off, d = geom[0], geom[1]
+    rank = null_space_update(R[above[0]:above[1]], NT, off, d, tol, Wt, v, w)
+    off, d = off + rank, d - rank
+    geom[0], geom[1] = off, d
+    if d == 0 or not solve:
+        return 0
+    level_cost(R, b, rows[0], rows[1], NT, off, d, x, P4, q4, eps, ident, H, f, RN, res, PN,
+               g4)
+    return level_rows(NT, off, d, x, c_ptr, c_col, c_val, lo_c, hi_c, slack, screen, A, hi, lo,
+                      kept, lam_rows, lam0)
+
+
+@njit(cache=True, nogil=True)
+def finish_level(x, NT, geom, z, lam, kept, m, lam_rows):
+    """Add x += N z for the level just solved; keep its multipliers by row for the next tick."""
+    add_step(x, NT, geom[0], geom[1], z)
+    keep_multipliers(lam, kept, m, lam_rows)
 
 
 @njit(cache=True, nogil=True)
@@ -305,6 +335,22 @@ class NullSpaceHierarchy:
         self._q4 = np.zeros(nv)
         self._PN = np.zeros((nv, nv))
         self._g4 = np.zeros(nv)
+        # per later level k: (k, name, rows above, own rows, ident, eps); the last level is
+        # its P4 form: no rows, eps 1
+        plan = []
+        for k in range(1, len(self.levels)):
+            above = np.array(self._rows[k - 1], dtype=np.intp)
+            if k == len(self.levels) - 1:
+                rows, (ident, eps) = np.zeros(2, dtype=np.intp), (0.0, 1.0)
+            else:
+                rows = np.array(self._rows[k], dtype=np.intp)
+                ident, eps = LEVEL_PROXIMAL[self.levels[k]]
+            plan.append((k, self.levels[k], above, rows, ident, eps))
+        self._plan = tuple(plan)
+        self._geom = np.zeros(2, dtype=np.intp)
+        self._lam_zero = np.zeros(nc)
+        self._work = (self._Wt, self._v, self._w, self._H, self._f, self._RN, self._res,
+                      self._PN, self._g4, self._A, self._hi, self._lo, self._kept, self._lam0)
         #: per level: ticks on which it failed (the earlier levels' x is kept)
         self.failed = {lv: 0 for lv in self.levels}
         #: later levels solved again with DAQP's proximal iterations
@@ -345,51 +391,57 @@ class NullSpaceHierarchy:
         # minimiser nearest x (its ident |z|^2) is z = 0
         np.subtract(d.u[qp.nu:qp.nv], x_out[qp.nu:qp.nv], out=self._s_gap)
         s_capped = self._s_gap.max() <= S_CAPPED
-        NT = self._NT
-        NT[:] = self._eye
-        off, dim = 0, self.nv
+        self._NT[:] = self._eye
+        geom = self._geom
+        geom[0], geom[1] = 0, self.nv
         status = 'ok'
-        last = len(self.levels) - 1
         slack = 0.0
-        for k in range(1, len(self.levels)):
-            r0, r1 = self._rows[k - 1]
-            rank = null_space_update(qp.R[r0:r1], NT, off, dim, RANK_TOL, self._Wt, self._v,
-                                     self._w)
-            off, dim = off + rank, dim - rank
-            if dim == 0:
-                break
-            if k == last:               # the last level: 1/2 x' P4 x + q4' x itself
-                r0 = r1 = 0
-                ident, eps = 0.0, 1.0
-            else:
-                r0, r1 = self._rows[k]
-                ident, eps = LEVEL_PROXIMAL[self.levels[k]]
-            if self.levels[k] == 'scaling' and s_capped:
-                self.skipped['scaling'] += 1
-                continue
-            level_cost(qp.R, qp.b, r0, r1, NT, off, dim, x_out, self._P4, self._q4, eps, ident,
-                       self._H, self._f, self._RN, self._res, self._PN, self._g4)
+        for k, name, above, rows, ident, eps in self._plan:
+            solve = not (s_capped and name == 'scaling')
             slack += LEVEL_SLACK
-            flag, z = 0, None
-            for attempt in range(3):    # as is; DAQP's proximal iterations; relaxed bounds
-                if attempt == 2:
-                    slack += DEGENERATE_SLACK
-                if attempt != 1:
-                    m = level_rows(NT, off, dim, x_out, self._c_ptr, self._c_col, self._c_val,
-                                   d.l, d.u, slack, self._screen, self._A, self._hi, self._lo,
-                                   self._kept, self._lam_rows[k], self._lam0)
-                warm = {'dual_start': self._lam0[:m]} if attempt == 0 else {}
-                z, _, flag, info = self._daqp.solve(
-                    self._H[:dim * dim].reshape(dim, dim), self._f[:dim],
-                    self._A[:m * dim].reshape(m, dim), self._hi[:m], self._lo[:m],
-                    self._sense[:m], **DAQP_LEVEL, **RETRY[attempt], **warm)
-                if flag in (1, 2):
-                    keep_multipliers(info['lam'], self._kept, m, self._lam_rows[k])
-                    break
-                self.retries += 1
-            if flag not in (1, 2) or not math.isfinite(np.add.reduce(z)):
-                self.failed[self.levels[k]] += 1
-                status = f'{self.levels[k]}:daqp:{flag}'
+            m = prepare_level(qp.R, qp.b, above, rows, solve, RANK_TOL, self._NT, geom, x_out,
+                              self._P4, self._q4, eps, ident, self._c_ptr, self._c_col,
+                              self._c_val, d.l, d.u, slack, self._screen, self._lam_rows[k],
+                              self._work)
+            if geom[1] == 0:
                 break
-            add_step(x_out, NT, off, dim, z)
+            if not solve:
+                self.skipped[name] += 1
+                continue
+            dim = int(geom[1])
+            z, _, flag, info = self._daqp.solve(
+                self._H[:dim * dim].reshape(dim, dim), self._f[:dim],
+                self._A[:m * dim].reshape(m, dim), self._hi[:m], self._lo[:m], self._sense[:m],
+                dual_start=self._lam0[:m], **DAQP_LEVEL)
+            if flag not in (1, 2):
+                z, flag, info, slack = self._retry(dim, m, x_out, slack)
+            if flag not in (1, 2) or not math.isfinite(np.add.reduce(z)):
+                self.failed[name] += 1
+                status = f'{name}:daqp:{flag}'
+                break
+            finish_level(x_out, self._NT, geom, z, info['lam'], self._kept, m,
+                         self._lam_rows[k])
         return QPResult(True, status, 0, time.perf_counter() - t0)
+
+    def _retry(self, dim: int, m: int, x: np.ndarray, slack: float):
+        """Solve again, cold, a level DAQP declared infeasible: proximal, then wider bounds.
+
+        Returns (z, flag, info, slack): the wider bounds stay for the levels below.
+        """
+        d = self.qp.data
+        z, flag, info = None, 0, None
+        for attempt in range(1, len(RETRY)):
+            self.retries += 1
+            if attempt == 2:
+                slack += DEGENERATE_SLACK
+                m = level_rows(self._NT, self._geom[0], dim, x, self._c_ptr, self._c_col,
+                               self._c_val, d.l, d.u, slack, self._screen,
+                               self._A, self._hi, self._lo, self._kept, self._lam_zero,
+                               self._lam0)
+            z, _, flag, info = self._daqp.solve(
+                self._H[:dim * dim].reshape(dim, dim), self._f[:dim],
+                self._A[:m * dim].reshape(m, dim), self._hi[:m], self._lo[:m], self._sense[:m],
+                **DAQP_LEVEL, **RETRY[attempt])
+            if flag in (1, 2):
+                break
+        return z, flag, info, slack
