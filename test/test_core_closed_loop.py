@@ -256,8 +256,12 @@ def test_hold_brakes_within_the_acceleration_bound(kin, q_x1):
 
 
 def _backend_run(kin, q0, backend, ticks=600, every=10):
-    """X1 at T_tot 2 s on one back end: failures, applied-move gaps to a KKT solve, e_max."""
-    cfg = CFG.with_solver(backend=backend)
+    """X1 at T_tot 2 s on one back end: failures, applied-move gaps to a KKT solve, e_max.
+
+    Without the solvers' time limit: what is compared is their accuracy, not the machine's
+    load (with the 0.8 ms limit, OSQP failed 0-118 of the 600 ticks, by the load).
+    """
+    cfg = CFG.with_solver(backend=backend, time_limit=0.0)
     ctl = make_controller(kin, cfg.robot, cfg.ik, cfg.solver)
     ctl.start(Trajectory(path_x1(), 2.0), q0)
     gaps, tcp, q, qd, qdd = [], [], [], [], []
@@ -278,17 +282,17 @@ def _backend_run(kin, q0, backend, ticks=600, every=10):
 def test_osqp_against_daqp_on_the_weighted_qp(kin, q_x1):
     """What the OSQP back end achieves against DAQP (why DAQP is the default, README).
 
-    Measured (600 ticks of X1 at 2 s, weighted form, identified robot, rate-bounded move):
-    DAQP 0 failures, applied move within 8e-7 rad/s^2 (median) of a direct KKT solve, e_max
-    4.3e-7 m, sigma 0.599 s; OSQP 0-17 failures (braking ticks, with the load), move off the
-    KKT solution by 1.35-1.4 rad/s^2 (median), e_max 1.3e-5 to 7.9e-3 m. (Before the rate bound:
-    OSQP 183 failures, 124 rad/s^2, 1.2e-2 m.) Should OSQP come close to DAQP, this test fails
-    and the solver choice is to be measured again.
+    Measured (600 ticks of X1 at 2 s, weighted form, identified robot, rate-bounded move, no
+    time limit): DAQP 0 failures, applied move within 8.3e-7 rad/s^2 (median) of a direct KKT
+    solve, e_max 4.3e-7 m, sigma 0.599 s; OSQP 0 failures, move off the KKT solution by 1.35
+    rad/s^2 (median), e_max 2.1e-5 m. With the shipped 0.8 ms limit on a loaded machine OSQP
+    failed on 118 ticks (braking) and e_max was 6.3e-3 m (scripts/benchmark_ik.py times it).
+    Should OSQP come close to DAQP, this test fails and the solver choice is to be measured
+    again.
     """
     f_d, gaps_d, e_d, sigma_d = _backend_run(kin, q_x1, 'daqp')
     f_o, gaps_o, e_o, sigma_o = _backend_run(kin, q_x1, 'osqp')
     assert f_d == 0 and np.median(gaps_d) < 1e-4 and e_d < 1e-3
-    # OSQP's failures (its 0.8 ms time limit) depend on the machine's load: 0-17 seen
     assert np.median(gaps_o) > 0.5                 # the applied move is not the QP's [rad/s^2]
     assert e_o > 10 * e_d
 
