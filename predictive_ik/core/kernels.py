@@ -137,11 +137,19 @@ def weighted_cost(R, b, w, n_varying, P_const, P, q):
     rows, nv = R.shape
     for a in range(nv):
         for c in range(a, nv):
-            acc = P_const[a, c]
-            for k in range(n_varying):
-                acc += w[k] * R[k, a] * R[k, c]
-            P[a, c] = acc
-            P[c, a] = acc
+            P[a, c] = P_const[a, c]
+    for k in range(n_varying):      # row by row over the upper triangle: contiguous, sparse
+        if w[k] == 0.0:
+            continue
+        for a in range(nv):
+            wra = w[k] * R[k, a]
+            if wra == 0.0:
+                continue
+            for c in range(a, nv):
+                P[a, c] += wra * R[k, c]
+    for a in range(nv):
+        for c in range(a + 1, nv):
+            P[c, a] = P[a, c]
     for a in range(nv):
         q[a] = 0.0
     for k in range(rows):
