@@ -1,12 +1,14 @@
-"""Jerk input (r = 3): recursive feasibility of the folded rows at tau_1, and X1 against r = 2."""
+"""Jerk input (r = 3): recursive feasibility of the folded rows at tau_1, X1 against r = 2."""
 import numpy as np
 import pytest
 
 from predictive_ik import load_config
+from predictive_ik.config import config_file
 from predictive_ik.core import make_controller, run_closed_loop
 from predictive_ik.core.formulation import PredictiveQP
 from predictive_ik.core.horizon import Integrator, make_horizon, parabolic_instants
 from predictive_ik.core.limits import JointLimits
+from predictive_ik.evaluation.experiment import load_eval_path_file
 from predictive_ik.evaluation.metrics import compute_metrics
 from predictive_ik.paths import distance_to_path, path_x1, Trajectory
 from predictive_ik.robot.kinematics import default_kinematics
@@ -108,3 +110,21 @@ def test_jerk_order_keeps_x1_as_well_as_acceleration_order(x1_runs):
     # qddd_max T a tick
     qdd = x1_runs[3][1].qdd
     assert np.all(np.abs(np.diff(qdd, axis=0)) <= CFG.robot.qddd_max * T + 1e-9)
+
+
+@pytest.mark.parametrize('name, t_tot, e_bound', [
+    ('figure8', 1.0, 3e-4),      # fast: measured 1.2e-4 m at r = 3, 5.6e-4 m at r = 2
+    ('spline1', 4.0, 1e-4),      # slow: measured 1.9e-5 m at r = 3, s_mean 0.96
+])
+def test_jerk_order_on_path_set_cases(name, t_tot, e_bound):
+    """Weighted r = 3 on a fast and a slow path it was not tuned on: finished, no failure."""
+    kin = default_kinematics(CFG)
+    path = load_eval_path_file(config_file('path_set.yaml'))[name].path
+    cfg = CFG.with_ik(order=3, formulation='weighted')
+    ctl = make_controller(kin, cfg.robot, cfg.ik, cfg.solver)
+    log = run_closed_loop(ctl, Trajectory(path, t_tot), static_ik(kin, cfg.robot, path.start),
+                          t_max=3.0 * t_tot + 2.0)
+    assert ctl.done and ctl.stats.failures == 0
+    assert np.all(np.abs(log.qd) <= cfg.robot.qd_max + LIMIT_TOL)
+    assert np.all(np.abs(log.qdd) <= cfg.robot.qdd_max + LIMIT_TOL)
+    assert distance_to_path(path, log.tcp).max() <= e_bound

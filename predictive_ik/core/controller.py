@@ -57,6 +57,9 @@ JERK_SCALED_PREVIEW = True
 #: entries were 1e-4 to 10 against 1e7 for s, and DAQP stopped at its iteration limit on 21
 #: ticks of the figure-eight at 1 s (the path left by 3.4 cm).
 MOVE_UNIT = True
+#: r = 3: at rest also needs |qdd| below this [rad/s^2]; with qd alone a run ended where the
+#: velocity crossed 0 at 1e-2 rad/s^2 and the reference moved on (figure-eight, 1 s).
+REST_ACCELERATION = 1e-3
 #: Diagonal added to the singular Hessian of the task level of (20) for DAQP; it picks one of
 #: the level's minimisers, whose residual the later levels keep (core/hierarchy.py).
 LEVEL_REGULARISATION = 1e-9
@@ -267,6 +270,8 @@ class PredictiveIK:
         if self.trajectory is None:
             return True
         rest = self.order == 1 or np.max(np.abs(self.z[:, 1])) < 1e-4
+        if rest and self.order == 3:    # the acceleration is a state: a zero of qd is no rest
+            rest = np.max(np.abs(self.z[:, 2])) < REST_ACCELERATION
         return (self.cmd.sigma >= self.trajectory.duration or (
             self.stop_requested and self.s_cap <= 0.0)) and rest
 
