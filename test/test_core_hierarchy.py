@@ -7,7 +7,7 @@ from scipy.optimize import lsq_linear
 
 from predictive_ik import load_config
 from predictive_ik.core import make_controller, run_closed_loop
-from predictive_ik.core.hierarchy import null_space_update, RANK_TOL
+from predictive_ik.core.hierarchy import LEVEL_SLACK, null_space_update, RANK_TOL
 from predictive_ik.paths import distance_to_path, path_x1, Trajectory
 from predictive_ik.robot.kinematics import default_kinematics
 from predictive_ik.robot.static_ik import static_ik
@@ -98,7 +98,9 @@ def test_levels_are_lexicographically_optimal(kin, q_x1):
         assert ctl.cmd.status == 'ok', ctl.cmd.status
         d = qp.data
         Ax = d.A[:qp.n_fixed] @ x
-        assert np.all(Ax <= d.u[:qp.n_fixed] + 1e-7) and np.all(Ax >= d.l[:qp.n_fixed] - 1e-7)
+        # level k may pass a bound by k LEVEL_SLACK (3e-7 in all, inside BOUND_MARGIN = 1e-6)
+        tol = 3 * LEVEL_SLACK + 1e-9
+        assert np.all(Ax <= d.u[:qp.n_fixed] + tol) and np.all(Ax >= d.l[:qp.n_fixed] - tol)
         for j, level in enumerate(LEVELS):
             gaps.append((k, level, _kkt_gap(qp, x, level, LEVELS[:j])))
     assert len(gaps) == 16
@@ -110,7 +112,7 @@ def test_levels_are_lexicographically_optimal(kin, q_x1):
 
 @pytest.mark.parametrize('t_tot', [1.0, 2.0])
 def test_no_failed_level_and_history_free(kin, q_x1, t_tot):
-    """X1, fast and slow: levels hardly ever fail, and a cold first level gives the same run.
+    """X1, fast and slow: no level fails, and cold-started levels give the same run.
 
     Before the null-space hierarchy, 17-78 % of the ticks had a failed level, and changing
     only the first level's warm start moved X1 1 s e_max from 1.30e-4 to 2.46e-4 m.
@@ -118,7 +120,8 @@ def test_no_failed_level_and_history_free(kin, q_x1, t_tot):
     runs = []
     for cold in (False, True):
         ctl = make_controller(kin, CFG.robot, CFG.ik, CFG.solver)
-        if cold:    # the first level's DAQP without its dual warm start
+        if cold:    # every level's DAQP without its dual warm start
+            ctl.hierarchy.warm_start = False
             first = ctl.hierarchy.first
             solve = first.solve
 
@@ -128,11 +131,9 @@ def test_no_failed_level_and_history_free(kin, q_x1, t_tot):
             first.solve = cold_solve
         log = run_closed_loop(ctl, Trajectory(path_x1(), t_tot), q_x1, t_max=8.0)
         assert ctl.done
-        # measured 0-2 failed levels in 3000-5000 ticks (a degenerate active set that DAQP's
-        # retries did not solve; the tick keeps the levels above, within every bound)
         # (a failed first level is solved again without the first move's box: rate_releases)
         later = sum(n for level, n in ctl.hierarchy.failed.items() if level != 'task')
-        assert later <= 1e-3 * ctl.stats.ticks, ctl.hierarchy.failed
+        assert later == 0, ctl.hierarchy.failed
         assert ctl.stats.failures == 0 and ctl.stats.brakes == 0, ctl.stats
         runs.append(distance_to_path(path_x1(), log.tcp).max())
     assert abs(runs[0] - runs[1]) <= 0.05 * runs[0], runs

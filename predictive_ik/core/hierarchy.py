@@ -45,19 +45,24 @@ from predictive_ik.core.qp import QPResult
 #: "infeasible", 1e-7 a few (now retried, RETRY).
 LEVEL_PROXIMAL = {'scaling': (1e-5, 0.0), 'secondary': (0.0, 1e-5)}
 #: Relaxation of the bounds per level [SI of the rows]: level k may exceed a bound by k slack,
-#: so that the solution of level k - 1 lies strictly inside level k's bounds.
-LEVEL_SLACK = 1e-8
+#: so that the solution of level k - 1 lies strictly inside level k's bounds (at most 3e-7 in
+#: all, within the QP's BOUND_MARGIN of 1e-6 inside the limits). Measured on X1 1 s (p = 3,
+#: 2950 ticks): 1e-8, 100 times DAQP's primal tolerance, left degenerate levels that DAQP
+#: declared infeasible on 70 (warm) / 123 (cold) levels, 0 / 3 of them failing every retry;
+#: 1e-7: 21 / 12 retried, none failing.
+LEVEL_SLACK = 1e-7
 #: A row of C N whose norm is below this is constant on the level's null space [SI].
 ZERO_ROW = 1e-9
 #: Relative size below which a Householder column counts as dependent (rank) [-].
 RANK_TOL = 1e-10
 #: DAQP settings of the later levels (stateless, cold-started: no history).
 DAQP_LEVEL = {'iter_limit': 2000, 'primal_tol': 1e-9}
-#: Retries of a later level DAQP declared infeasible although z = 0 is feasible: a degenerate
-#: set of active rows (measured: 13 rows of rank 12 tight at z = 0 in 15 dimensions, about
-#: one level in 2000 ticks). First DAQP's proximal iterations, then the bounds relaxed by
+#: Retries of a later level DAQP declared infeasible (or cycling) although z = 0 is feasible:
+#: a degenerate set of active rows (measured: 13 rows of rank 12 tight at z = 0 in 15
+#: dimensions), reached from the warm start on 47 of 12000 levels of X1 1 s (p = 3). After the
+#: warm-started solve: cold, then DAQP's proximal iterations, then the bounds relaxed by
 #: DEGENERATE_SLACK more (the QP's bounds lie BOUND_MARGIN = 1e-6 inside the limits).
-RETRY = ({}, {'eps_prox': 1e-6}, {})
+RETRY = ({}, {}, {'eps_prox': 1e-6}, {})
 DEGENERATE_SLACK = 1e-6
 #: The scaling level is not solved when every s_i of the task level's solution is within this
 #: of its upper bound [-]: its solution is then z = 0 (module doc). DAQP's primal tolerance.
@@ -353,6 +358,10 @@ class NullSpaceHierarchy:
                       self._PN, self._g4, self._A, self._hi, self._lo, self._kept, self._lam0)
         #: per level: ticks on which it failed (the earlier levels' x is kept)
         self.failed = {lv: 0 for lv in self.levels}
+        #: later levels start from their multipliers of the last tick (DAQP's dual_start;
+        #: measured on X1 1 s: 24.8 -> 2.9 iterations a level at p = 3, 44.5 -> 4.2 at p = 5);
+        #: False: cold
+        self.warm_start = True
         #: later levels solved again with DAQP's proximal iterations
         self.retries = 0
         self._s_gap = np.zeros(qp.nv - qp.nu)
@@ -401,7 +410,8 @@ class NullSpaceHierarchy:
             slack += LEVEL_SLACK
             m = prepare_level(qp.R, qp.b, above, rows, solve, RANK_TOL, self._NT, geom, x_out,
                               self._P4, self._q4, eps, ident, self._c_ptr, self._c_col,
-                              self._c_val, d.l, d.u, slack, self._screen, self._lam_rows[k],
+                              self._c_val, d.l, d.u, slack, self._screen,
+                              self._lam_rows[k] if self.warm_start else self._lam_zero,
                               self._work)
             if geom[1] == 0:
                 break
@@ -424,7 +434,7 @@ class NullSpaceHierarchy:
         return QPResult(True, status, 0, time.perf_counter() - t0)
 
     def _retry(self, dim: int, m: int, x: np.ndarray, slack: float):
-        """Solve again, cold, a level DAQP declared infeasible: proximal, then wider bounds.
+        """Solve again a level DAQP declared infeasible: cold, proximal, then wider bounds.
 
         Returns (z, flag, info, slack): the wider bounds stay for the levels below.
         """
@@ -432,7 +442,7 @@ class NullSpaceHierarchy:
         z, flag, info = None, 0, None
         for attempt in range(1, len(RETRY)):
             self.retries += 1
-            if attempt == 2:
+            if attempt == len(RETRY) - 1:
                 slack += DEGENERATE_SLACK
                 m = level_rows(self._NT, self._geom[0], dim, x, self._c_ptr, self._c_col,
                                self._c_val, d.l, d.u, slack, self._screen,
