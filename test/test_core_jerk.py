@@ -77,15 +77,19 @@ def test_folded_rows_are_recursively_feasible():
     assert starts >= 10
 
 
-@pytest.fixture(scope='module')
-def x1_runs():
-    """X1 at T_tot = 2 s, weighted, p = 3, ideal plant: r = 2 and r = 3 until rest."""
+@pytest.fixture(scope='module', params=('weighted', 'hierarchical'))
+def x1_runs(request):
+    """X1 at T_tot = 2 s, p = 3, ideal plant, each form: r = 2 and r = 3 until rest.
+
+    Measured (hierarchical, LEVEL_PROXIMAL_JERK): e_max 4.9e-7 m at r = 3, 4.0e-5 m at r = 2;
+    RMS jerk 61 against 552 rad/s^3.
+    """
     kin = default_kinematics(CFG)
     path = path_x1()
     q0 = static_ik(kin, CFG.robot, path.start)
     out = {}
     for order in (2, 3):
-        cfg = CFG.with_ik(order=order, formulation='weighted')
+        cfg = CFG.with_ik(order=order, formulation=request.param)
         ctl = make_controller(kin, cfg.robot, cfg.ik, cfg.solver)
         log = run_closed_loop(ctl, Trajectory(path, 2.0), q0, t_max=6.0, settle=0.05)
         out[order] = ctl, log
@@ -112,15 +116,16 @@ def test_jerk_order_keeps_x1_as_well_as_acceleration_order(x1_runs):
     assert np.all(np.abs(np.diff(qdd, axis=0)) <= CFG.robot.qddd_max * T + 1e-9)
 
 
-@pytest.mark.parametrize('name, t_tot, e_bound', [
-    ('figure8', 1.0, 3e-4),      # fast: measured 1.2e-4 m at r = 3, 5.6e-4 m at r = 2
-    ('spline1', 4.0, 1e-4),      # slow: measured 1.9e-5 m at r = 3, s_mean 0.96
+@pytest.mark.parametrize('name, t_tot, e_bound, formulation', [
+    ('figure8', 1.0, 3e-4, 'weighted'),   # fast: measured 1.2e-4 m at r = 3, 5.6e-4 at r = 2
+    ('spline1', 4.0, 1e-4, 'weighted'),   # slow: measured 1.9e-5 m at r = 3, s_mean 0.96
+    ('figure8', 1.0, 3e-4, 'hierarchical'),   # measured 2.7e-6 m (r = 2: 6.9e-4 m)
 ])
-def test_jerk_order_on_path_set_cases(name, t_tot, e_bound):
-    """Weighted r = 3 on a fast and a slow path it was not tuned on: finished, no failure."""
+def test_jerk_order_on_path_set_cases(name, t_tot, e_bound, formulation):
+    """r = 3 on a fast and a slow path it was not tuned on: finished, no failure."""
     kin = default_kinematics(CFG)
     path = load_eval_path_file(config_file('path_set.yaml'))[name].path
-    cfg = CFG.with_ik(order=3, formulation='weighted')
+    cfg = CFG.with_ik(order=3, formulation=formulation)
     ctl = make_controller(kin, cfg.robot, cfg.ik, cfg.solver)
     log = run_closed_loop(ctl, Trajectory(path, t_tot), static_ik(kin, cfg.robot, path.start),
                           t_max=3.0 * t_tot + 2.0)

@@ -44,6 +44,12 @@ from predictive_ik.core.qp import QPResult
 #: with 1e-5). As an identity term alone 1e-9 left 10-40 % of the levels to DAQP's
 #: "infeasible", 1e-7 a few (now retried, RETRY).
 LEVEL_PROXIMAL = {'scaling': (1e-5, 0.0), 'secondary': (0.0, 1e-5)}
+#: The same with jerk as the input (r = 3): the scaling level also trades s against w4, as
+#: the weighted form does. Measured (docs/hierarchy.md): with LEVEL_PROXIMAL at r = 3 X1 at
+#: 2 s left the path by 2.6e-4 m (r = 2: 4.0e-5 m), the accelerations from bound to bound,
+#: since the jerk was minimised only in the last level; with w4 3e-4 on the scaling level
+#: 4.9e-7 m at 2 s and 8.0e-7 m at 1 s, figure-eight 1 s 2.7e-6 m (1e-4: 1.4e-3 m at 1 s).
+LEVEL_PROXIMAL_JERK = {'scaling': (1e-5, 3e-4), 'secondary': (0.0, 1e-5)}
 #: Relaxation of the bounds per level [SI of the rows]: level k may exceed a bound by k slack,
 #: so that the solution of level k - 1 lies strictly inside level k's bounds (at most 3e-7 in
 #: all, within the QP's BOUND_MARGIN of 1e-6 inside the limits). Measured on X1 1 s (p = 3,
@@ -343,13 +349,14 @@ class NullSpaceHierarchy:
         # per later level k: (k, name, rows above, own rows, ident, eps); the last level is
         # its P4 form: no rows, eps 1
         plan = []
+        proximal = LEVEL_PROXIMAL_JERK if getattr(qp, 'r', 2) == 3 else LEVEL_PROXIMAL
         for k in range(1, len(self.levels)):
             above = np.array(self._rows[k - 1], dtype=np.intp)
             if k == len(self.levels) - 1:
                 rows, (ident, eps) = np.zeros(2, dtype=np.intp), (0.0, 1.0)
             else:
                 rows = np.array(self._rows[k], dtype=np.intp)
-                ident, eps = LEVEL_PROXIMAL[self.levels[k]]
+                ident, eps = proximal[self.levels[k]]
             plan.append((k, self.levels[k], above, rows, ident, eps))
         self._plan = tuple(plan)
         self._geom = np.zeros(2, dtype=np.intp)
