@@ -7,7 +7,8 @@ from scipy.optimize import lsq_linear
 
 from predictive_ik import load_config
 from predictive_ik.core import make_controller, run_closed_loop
-from predictive_ik.core.hierarchy import LEVEL_SLACK, null_space_update, RANK_TOL
+from predictive_ik.core.hierarchy import (LEVEL_SLACK, null_space_update, RANK_TOL,
+                                          solve_on_active_set)
 from predictive_ik.paths import distance_to_path, path_x1, Trajectory
 from predictive_ik.robot.kinematics import default_kinematics
 from predictive_ik.robot.static_ik import static_ik
@@ -49,6 +50,44 @@ def test_null_space_update_against_svd():
         np.testing.assert_allclose(np.vstack([R, R2]) @ basis2, 0.0, atol=1e-12)
         np.testing.assert_allclose(basis2.T @ basis2, np.eye(nv - rank - 3), atol=1e-12)
         assert np.linalg.matrix_rank(np.vstack([R, R2, basis2.T])) == nv
+
+
+def test_active_set_solve_against_daqp():
+    """Holding DAQP's own active rows gives DAQP's z and multipliers; a wrong set is refused.
+
+    300 random strictly convex QPs (d <= 30, m <= 60, two-sided rows): the optimal active set
+    (from DAQP's multipliers) is accepted and matches, the set with one active row dropped
+    is refused (its KKT conditions fail), never accepted with another answer.
+    """
+    import daqp
+    rng = np.random.default_rng(1)
+    accepted = refused = 0
+    for trial in range(300):
+        d, m = int(rng.integers(2, 30)), int(rng.integers(1, 60))
+        M = rng.normal(size=(d, d))
+        H = M @ M.T + 1e-2 * np.eye(d)
+        f, A = 5.0 * rng.normal(size=d), rng.normal(size=(m, d))
+        lo, hi = -rng.uniform(0.0, 1.0, m), rng.uniform(0.0, 1.0, m)
+        x, _, flag, info = daqp.solve(H, f, A, hi, lo, np.zeros(m, dtype=np.int32),
+                                      primal_tol=1e-9)
+        assert flag == 1
+        lam0 = info['lam'].copy()
+        wrong = trial % 2 == 1 and np.any(lam0 != 0.0)
+        if wrong:
+            lam0[np.flatnonzero(lam0)[0]] = 0.0
+        z, lam = np.zeros(d), np.zeros(m)
+        work = [np.zeros((d, d)) for _ in range(3)] + [np.zeros(d), np.zeros(d),
+                                                       np.zeros(d, dtype=np.intp)]
+        ok = solve_on_active_set(H.ravel(), f, A.ravel(), lo, hi, d, m, lam0, 1e-9, z, lam,
+                                 *work)
+        if wrong:
+            assert not ok
+            refused += 1
+        elif ok:
+            np.testing.assert_allclose(z, x, atol=1e-7 * (1.0 + np.abs(x).max()))
+            np.testing.assert_allclose(lam, info['lam'], atol=1e-6 * (1.0 + np.abs(lam).max()))
+            accepted += 1
+    assert accepted >= 140 and refused >= 100, (accepted, refused)
 
 
 def _kkt_gap(qp, x, level, earlier, active_tol=1e-6):

@@ -250,26 +250,127 @@ def add_step(x, NT, off, d, z):
 
 
 @njit(cache=True, nogil=True)
+def solve_on_active_set(H, f, A, lo, hi, d, m, lam0, tol, z, lam, L, G, M, g, rhs, act):
+    """Solve the level's QP with the rows active last tick held, if that is its optimum.
+
+    The rows j with lam0[j] != 0 are held at their bound (hi where lam0 > 0, lo where < 0);
+    with H = L L', G = L^-1 A_W', g = L^-1 f: (G' G) lam_W = -(b_W + G' g) and
+    z = -L^-T (g + G lam_W). True (z, lam written; lam > 0 at an upper bound, < 0 at a lower
+    one, 0 elsewhere: DAQP's convention) when the KKT conditions hold: every row within tol
+    of its bounds and every held row's multiplier of its side's sign. False when they do not
+    or the held rows are dependent: the caller solves the level with DAQP. Work: L, G, M
+    (>= d x d), g, rhs (>= d), act (>= d, integer).
+    """
+    k = 0
+    for j in range(m):
+        if lam0[j] != 0.0:
+            if k == d:
+                return False
+            act[k] = j
+            k += 1
+    for j in range(d):                  # Cholesky H = L L' (H is definite)
+        acc = H[j * d + j]
+        for c in range(j):
+            acc -= L[j, c] * L[j, c]
+        if acc <= 0.0:
+            return False
+        L[j, j] = math.sqrt(acc)
+        for i in range(j + 1, d):
+            acc = H[i * d + j]
+            for c in range(j):
+                acc -= L[i, c] * L[j, c]
+            L[i, j] = acc / L[j, j]
+    for i in range(d):                  # g = L^-1 f, G = L^-1 A_W' (forward substitution)
+        acc = f[i]
+        for c in range(i):
+            acc -= L[i, c] * g[c]
+        g[i] = acc / L[i, i]
+        for a in range(k):
+            acc = A[act[a] * d + i]
+            for c in range(i):
+                acc -= L[i, c] * G[c, a]
+            G[i, a] = acc / L[i, i]
+    for a in range(k):                  # rhs = -(b_W + G' g), M = chol(G' G)
+        row = act[a]
+        acc = hi[row] if lam0[row] > 0.0 else lo[row]
+        for i in range(d):
+            acc += G[i, a] * g[i]
+        rhs[a] = -acc
+    for a in range(k):
+        for b in range(a + 1):
+            acc = 0.0
+            for i in range(d):
+                acc += G[i, a] * G[i, b]
+            for c in range(b):
+                acc -= M[a, c] * M[b, c]
+            if a == b:
+                if acc <= 1e-12:        # dependent held rows
+                    return False
+                M[a, a] = math.sqrt(acc)
+            else:
+                M[a, b] = acc / M[b, b]
+    for a in range(k):                  # lam_W: M M' lam_W = rhs
+        acc = rhs[a]
+        for c in range(a):
+            acc -= M[a, c] * rhs[c]
+        rhs[a] = acc / M[a, a]
+    for a in range(k - 1, -1, -1):
+        acc = rhs[a]
+        for c in range(a + 1, k):
+            acc -= M[c, a] * rhs[c]
+        rhs[a] = acc / M[a, a]
+    for a in range(k):
+        if rhs[a] * lam0[act[a]] < 0.0:   # the held row pulls the wrong way: not optimal
+            return False
+    for i in range(d):                  # z = -L^-T (g + G lam_W)
+        acc = g[i]
+        for a in range(k):
+            acc += G[i, a] * rhs[a]
+        g[i] = acc
+    for i in range(d - 1, -1, -1):      # L' w = g + G lam_W, z = -w
+        acc = g[i]
+        for c in range(i + 1, d):
+            acc += L[c, i] * z[c]
+        z[i] = -acc / L[i, i]
+    for j in range(m):
+        acc = 0.0
+        for i in range(d):
+            acc += A[j * d + i] * z[i]
+        if acc > hi[j] + tol or acc < lo[j] - tol:
+            return False
+        lam[j] = 0.0
+    for a in range(k):
+        lam[act[a]] = rhs[a]
+    return True
+
+
+@njit(cache=True, nogil=True)
 def prepare_level(R, b, above, rows, solve, tol, NT, geom, x, P4, q4, eps, ident, c_ptr, c_col,
-                  c_val, lo_c, hi_c, slack, screen, lam_rows, work):
+                  c_val, lo_c, hi_c, slack, screen, lam_rows, primal_tol, work):
     """One call per later level: the null space below the level above, then the level's QP.
 
     above, rows: (start, stop) of the level above's rows and of this level's in R (rows
-    (0, 0): the last level, 1/2 x' P4 x + q4' x); geom = [off, dim] of the basis rows in NT,
-    updated here. With solve False only the null space is updated. work = (Wt, v, w, H, f, RN,
-    res, PN, g4, A, hi, lo, kept, lam0). Returns the level's rows m (0: nothing to solve).
+    (0, 0): the last level, 1/2 x' P4 x + q4' x); geom = [off, dim, solved] of the basis rows
+    in NT, updated here; solved = 1 when the rows active last tick held give the level's
+    optimum (solve_on_active_set; z, lam in work), else DAQP is to solve it. With solve False
+    only the null space is updated. work = (Wt, v, w, H, f, RN, res, PN, g4, A, hi, lo, kept,
+    lam0, z, lam, L, G, M, g, rhs, act). Returns the level's rows m (0: nothing to solve).
     """
-    Wt, v, w, H, f, RN, res, PN, g4, A, hi, lo, kept, lam0 = work
+    Wt, v, w, H, f, RN, res, PN, g4, A, hi, lo, kept, lam0, z, lam, L, G, M, g, rhs, act = work
     off, d = geom[0], geom[1]
     rank = null_space_update(R[above[0]:above[1]], NT, off, d, tol, Wt, v, w)
     off, d = off + rank, d - rank
-    geom[0], geom[1] = off, d
+    geom[0], geom[1], geom[2] = off, d, 0
     if d == 0 or not solve:
         return 0
     level_cost(R, b, rows[0], rows[1], NT, off, d, x, P4, q4, eps, ident, H, f, RN, res, PN,
                g4)
-    return level_rows(NT, off, d, x, c_ptr, c_col, c_val, lo_c, hi_c, slack, screen, A, hi, lo,
-                      kept, lam_rows, lam0)
+    m = level_rows(NT, off, d, x, c_ptr, c_col, c_val, lo_c, hi_c, slack, screen, A, hi, lo,
+                   kept, lam_rows, lam0)
+    if solve_on_active_set(H, f, A, lo, hi, d, m, lam0, primal_tol, z, lam, L, G, M, g, rhs,
+                           act):
+        geom[2] = 1
+    return m
 
 
 @njit(cache=True, nogil=True)
@@ -359,16 +460,23 @@ class NullSpaceHierarchy:
                 ident, eps = proximal[self.levels[k]]
             plan.append((k, self.levels[k], above, rows, ident, eps))
         self._plan = tuple(plan)
-        self._geom = np.zeros(2, dtype=np.intp)
+        self._geom = np.zeros(3, dtype=np.intp)
+        self._z = np.zeros(nv)
+        self._lam = np.zeros(nc)
         self._lam_zero = np.zeros(nc)
         self._work = (self._Wt, self._v, self._w, self._H, self._f, self._RN, self._res,
-                      self._PN, self._g4, self._A, self._hi, self._lo, self._kept, self._lam0)
+                      self._PN, self._g4, self._A, self._hi, self._lo, self._kept, self._lam0,
+                      self._z, self._lam, np.zeros((nv, nv)), np.zeros((nv, nv)),
+                      np.zeros((nv, nv)), np.zeros(nv), np.zeros(nv), np.zeros(nv, dtype=np.intp))
         #: per level: ticks on which it failed (the earlier levels' x is kept)
         self.failed = {lv: 0 for lv in self.levels}
         #: later levels start from their multipliers of the last tick (DAQP's dual_start;
         #: measured on X1 1 s: 24.8 -> 2.9 iterations a level at p = 3, 44.5 -> 4.2 at p = 5);
         #: False: cold
         self.warm_start = True
+        #: later levels whose optimum was found by holding the rows active last tick
+        #: (solve_on_active_set), without DAQP
+        self.held = 0
         #: later levels solved again with DAQP's proximal iterations
         self.retries = 0
         self._s_gap = np.zeros(qp.nv - qp.nu)
@@ -419,11 +527,16 @@ class NullSpaceHierarchy:
                               self._P4, self._q4, eps, ident, self._c_ptr, self._c_col,
                               self._c_val, d.l, d.u, slack, self._screen,
                               self._lam_rows[k] if self.warm_start else self._lam_zero,
-                              self._work)
+                              DAQP_LEVEL['primal_tol'], self._work)
             if geom[1] == 0:
                 break
             if not solve:
                 self.skipped[name] += 1
+                continue
+            if geom[2]:
+                self.held += 1
+                finish_level(x_out, self._NT, geom, self._z, self._lam, self._kept, m,
+                             self._lam_rows[k])
                 continue
             dim = int(geom[1])
             z, _, flag, info = self._daqp.solve(
