@@ -64,12 +64,16 @@ RANK_TOL = 1e-10
 #: DAQP settings of the later levels (stateless, cold-started: no history).
 DAQP_LEVEL = {'iter_limit': 2000, 'primal_tol': 1e-9}
 #: Retries of a later level DAQP declared infeasible (or cycling) although z = 0 is feasible:
-#: a degenerate set of active rows (measured: 13 rows of rank 12 tight at z = 0 in 15
-#: dimensions), reached from the warm start on 47 of 12000 levels of X1 1 s (p = 3). After the
-#: warm-started solve: cold, then DAQP's proximal iterations, then the bounds relaxed by
-#: DEGENERATE_SLACK more (the QP's bounds lie BOUND_MARGIN = 1e-6 inside the limits).
-RETRY = ({}, {}, {'eps_prox': 1e-6}, {})
-DEGENERATE_SLACK = 1e-6
+#: a degenerate set of active rows (measured: 20 rows tight within 1e-7 in 25 dimensions, the
+#: smoothing level at p = 5), reached from the warm start on 47 of 12000 levels of X1 1 s
+#: (p = 3). After the warm-started solve: cold, then DAQP's proximal iterations, then the
+#: bounds relaxed by each of DEGENERATE_SLACK in turn (the QP's bounds lie BOUND_MARGIN = 1e-6
+#: inside the limits; the applied move is clipped to its box, controller.step).
+RETRY = ({}, {}, {'eps_prox': 1e-6}, {}, {})
+#: Measured (Table I X1 / X2, hierarchical, seeds 0-3, p = 3 and 5): with 1e-6 alone 36
+#: failed levels in 72 runs (e.g. X1 0.5 s p = 5 seed 2: 9); with 1e-5 after it, 0 on the
+#: reruns of the runs that had failed.
+DEGENERATE_SLACK = (1e-6, 1e-5)
 #: The scaling level is not solved when every s_i of the task level's solution is within this
 #: of its upper bound [-]: its solution is then z = 0 (module doc). DAQP's primal tolerance.
 S_CAPPED = 1e-9
@@ -560,10 +564,11 @@ class NullSpaceHierarchy:
         """
         d = self.qp.data
         z, flag, info = None, 0, None
+        relax = len(RETRY) - len(DEGENERATE_SLACK)
         for attempt in range(1, len(RETRY)):
             self.retries += 1
-            if attempt == len(RETRY) - 1:
-                slack += DEGENERATE_SLACK
+            if attempt >= relax:
+                slack += DEGENERATE_SLACK[attempt - relax]
                 m = level_rows(self._NT, self._geom[0], dim, x, self._c_ptr, self._c_col,
                                self._c_val, d.l, d.u, slack, self._screen,
                                self._A, self._hi, self._lo, self._kept, self._lam_zero,
