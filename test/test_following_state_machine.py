@@ -67,7 +67,8 @@ class Loop:
             if rest is None:
                 f.nothing_to_resume()
             else:
-                f.adopt(SampledTrajectory(rest), what='resumed the interrupted path')
+                f.adopt(SampledTrajectory(rest), what='resumed the interrupted path',
+                        resume=True)
         cmd = f.ctl.step()
         self.cmds.append((cmd.q.copy(), cmd.qd.copy(), cmd.qdd.copy(), cmd.s))
         self.meas = (cmd.q.copy(), cmd.qd.copy())
@@ -158,6 +159,29 @@ def test_large_or_sustained_drift_brakes_and_drops_the_path(kin, offset, max_tic
     assert loop.run_until(lambda: loop.f.state is State.IDLE)
     loop.run_until(lambda: False, 100)
     assert loop.f.state is State.IDLE and loop.f.resume_pending is None   # dropped
+    loop.assert_safe()
+
+
+def test_after_a_drift_stop_the_dropped_path_can_be_sent_again(kin):
+    """A path dropped 0.4 m from its start: the same path again is approached, not rejected."""
+    loop = Loop(kin, approach_speed=0.3)
+    main, end = loop.line([0.0, 0.0, 0.0], length=0.5, t_tot=1.0)
+    loop.f.adopt(main, key='a')
+    assert loop.run_until(lambda: np.linalg.norm(
+        kin.tcp(loop.f.ctl.z[:, 0]) - main.path.start) > 0.4)
+    loop.offset[4] = 0.8                    # a collision-size gap: drift stop at once
+    assert loop.run_until(lambda: loop.f.state is State.STOPPING, 3)
+    loop.offset[:] = 0.0
+    assert loop.run_until(lambda: loop.f.state is State.IDLE)
+    assert loop.f.known_keys() == ()        # the dropped path is not counted as run
+    d = np.linalg.norm(kin.tcp(loop.f.q_meas) - main.path.start)
+    assert d > loop.params['max_start_distance']
+    far, _ = loop.line([0.0, 0.0, 0.5])     # another path that far away is still rejected
+    assert not loop.f.adopt(far)
+    assert loop.f.adopt(main, key='a', what='started a path of 2 poses')
+    assert loop.f.state is State.APPROACH
+    assert loop.run_until(lambda: loop.f.state is State.DONE, 10000), list(loop.f.events)
+    assert np.linalg.norm(kin.tcp(loop.f.ctl.z[:, 0]) - end) < 1e-3
     loop.assert_safe()
 
 

@@ -144,13 +144,23 @@ def test_missed_commands_are_continued_at_their_velocity(env):
     assert np.max(np.abs(v_cont[150:])) < 1.02 * speed, np.max(np.abs(v_cont[150:]))
     # held (command_timeout 0: the old behaviour): the joint lags, then overshoots its limit
     assert np.max(np.abs(v_held[150:])) > limit, np.max(np.abs(v_held[150:]))
-    # the continuation is clipped to the joint range and stops after command_timeout
+    # the continuation is clipped to the joint range; after command_timeout it brakes to rest
+    # at qdd_max (1 rad/s: 1 / qdd_max later), then holds
     cont._on_command(arrays_to_trajectory_point(CONFIG.robot.q_max - 1e-3, np.full(9, 1.0),
                                                 np.zeros(9)))
     cont.step()
-    for _ in range(int(round(0.05 / cont.dt)) + 5):
+    timeout = int(round(0.05 / cont.dt))
+    for _ in range(timeout - 1):
         q, qd, qdd = cont._reference()
         assert np.all(q <= CONFIG.robot.q_max) and not qdd.any()
+        np.testing.assert_array_equal(qd, 1.0)
+        cont.step()
+    q0, qd0, qdd0 = (v.copy() for v in cont._reference())
+    cont.step()
+    q1, qd1, qdd1 = (v.copy() for v in cont._reference())
+    np.testing.assert_allclose(qdd1, -CONFIG.robot.qdd_max)
+    np.testing.assert_allclose(qd1, 1.0 - 2 * cont.dt * CONFIG.robot.qdd_max, rtol=0.6)
+    for _ in range(int(1.0 / np.min(CONFIG.robot.qdd_max) / cont.dt) + 2):
         cont.step()
     q, qd, qdd = cont._reference()
-    assert not qd.any() and np.array_equal(q, CONFIG.robot.q_max)
+    assert not qd.any() and not qdd.any() and np.array_equal(q, CONFIG.robot.q_max)

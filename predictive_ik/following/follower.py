@@ -16,14 +16,28 @@ drift: braking or stopping along the path), ``done`` (end reached, holding).
   acceleration limits (``ctl.hold``, a ``state_stop``); the interrupted path resumes from where
   it stopped when the state returns (:meth:`PathFollower.supervise` returns the resume job).
 * Drift: the measured/reference gap of joint j is expected within
-  ``tol_j = drift_tolerance + |qd_ref_j| (age + lost_j)``: ``age`` is the age of the newest
-  state (the measurement lags the reference by it), ``lost_j`` the length of the last late
-  tick (the robot's controller continued the last command meanwhile) or state gap (the robot
-  may have stalled with its states), decaying with the time constant of the robot's position
-  loop, 3 / (2 pi ``tracking_bandwidth``). A brief
-  excess slows s down as a state gap does (a counted ``drift_excess``); an excess that lasts
-  ``drift_time``, or a gap above ``drift_abort`` (a collision, a dead joint), brakes and drops
-  the path (``drift_stop``).
+  ``tol_j = drift_tolerance + a_j + l_j`` [rad]. ``a_j = sum |qd_ref_j| T`` over the ticks
+  since the newest state (the reference's travel the measurement cannot show yet); when a
+  state arrives, ``l_j = max(l_j, a_j)`` (a robot that stalled with its states lags by what
+  the reference travelled meanwhile), and a late tick of length P sets
+  ``l_j = max(l_j, |qd_ref_j| (P - T))`` (the robot's controller continued the last command
+  meanwhile); ``l_j`` decays with the time constant of the robot's position loop,
+  3 / (2 pi ``tracking_bandwidth``). Both are radians: a reference that slows down after a
+  stall does not shrink the lag the robot still has to make up.
+  An excess resynchronises the reference to the measured state (``ctl.reset`` of z from
+  q + qd age and qd, clipped to the limits and to the viable speeds (23)-(24); trajectory,
+  sigma and s kept; a counted ``drift_excess``): the robot's controller then has no gap to
+  catch up with, and the CLIK term (19) brings the TCP back to the path. s is held at 0 (the
+  reference stays at its path point) until the gap has stayed within its bound for
+  ``drift_time``, then ramps back up. The path is braked and dropped (``drift_stop``) when
+  the gap exceeds ``drift_abort`` (a collision), when it is over its bound again within
+  ``RESYNC_HOLDOFF`` of a resynchronisation (the measurement does not follow its own
+  reference: an offset, a blocked joint), or after more than ``RESYNC_BUDGET``
+  resynchronisations within about ``RESYNC_LEAK`` each in which the farthest joint moved
+  slower than its reference (it does not follow: a dead joint; a joint faster than its
+  reference is catching up, as a P-PI loop overshoots after a stall). After a drift stop a
+  new path may also start within ``max_start_distance`` of the dropped path's start (the
+  same path sent again is approached from where the robot stopped).
 * Stall of the timing law: s < STALL_SCALING for ``stall_warning_time`` while tracking gets one
   warning; the motion goes on.
 
@@ -52,6 +66,13 @@ END_SETTLE_TIME = 1.0
 SETTLE_TIME = 0.2
 #: A tick whose period exceeds this multiple of T counts as a tick gap (the loop stalled) [-].
 TICK_GAP_FACTOR = 10.0
+#: An excess this soon after a resynchronisation stops the path [s] (module doc).
+RESYNC_HOLDOFF = 0.005
+#: Resynchronisations of a joint slower than its reference allowed in a leaky count that loses
+#: one every RESYNC_LEAK [-], [s]: a starved sim needed up to 3 (test_following_stalls), a dead
+#: joint asks again every 0.2-0.3 s (stopped after 1-2 s).
+RESYNC_BUDGET = 6
+RESYNC_LEAK = 1.0
 #: Rejected inputs, events and stop records kept [-].
 HISTORY = 100
 NS_PER_S = 1_000_000_000
@@ -142,14 +163,22 @@ class PathFollower:
         self._gap = np.zeros(n)
         self._tol = np.zeros(n)
         self._speed = np.zeros(n)
-        self._lost = np.zeros(n)          # decaying allowance of a late tick [s]
+        self._travel = np.zeros(n)        # a_j: reference travel since the newest state [rad]
+        self._lag = np.zeros(n)           # l_j: decaying lag after a stall [rad]
+        self._sync_q = np.zeros(n)
+        self._sync_qd = np.zeros(n)
         #: gap events (status): state gaps ridden through, state stops (braked), brief drift
         #: excesses, drift stops, tick gaps (the loop stalled)
         self.state_gaps = self.state_stops = self.drift_excess = self.drift_stops = 0
         self.tick_gaps = 0
         self._stale_braked = False
         self._stale_since = 0
-        self._drift_ticks = 0
+        self._episode = False             # s slowed after an excess (module doc)
+        self._excess_tick = 0             # tick of the last excess
+        self._resync_tick = None          # tick of the last resynchronisation
+        self._resyncs = 0.0               # leaky count of resynchronisations
+        self._dropped_start = None        # first point [m] of a path dropped by a drift stop
+        self._origin_start = None         # first point [m] of the path run (not its rest)
         self._away_ns = 0                 # time the loop itself lost since the newest state
         self._settle_ticks = 0
         self._stall_ticks = 0
@@ -190,6 +219,8 @@ class PathFollower:
         np.copyto(self.qd_meas, qd)
         self.state_ns = now_ns
         self._away_ns = 0
+        np.maximum(self._lag, self._travel, out=self._lag)
+        self._travel.fill(0.0)
         if not self.have_state:
             self.have_state = True
             self.ctl.reset(self._within_limits())
@@ -212,12 +243,17 @@ class PathFollower:
         """Keys of the path being run and of the last ones run (duplicates are ignored)."""
         return tuple(k for k in (self.active_key, *self.done_keys) if k is not None)
 
+    def start_anchors(self) -> tuple:
+        """Points [m] a new path may start within max_start_distance of (module doc)."""
+        tcp = self.start_tcp()
+        return (tcp,) if self._dropped_start is None else (tcp, self._dropped_start)
+
     def can_adopt(self) -> bool:
         """Return True when a prepared path can start now (a valid, fresh measured state)."""
         return self.have_state and not self.stale
 
     def adopt(self, main, approach=None, key=None, what: str = 'started a path',
-              check_time: float = 0.0) -> bool:
+              check_time: float = 0.0, resume: bool = False) -> bool:
         """Start (from rest: measured state) or preempt (moving: reference state) a path.
 
         Args:
@@ -227,16 +263,19 @@ class PathFollower:
             key: identity of the path (duplicates of it are ignored later).
             what: text of the event ('started ...', 'resumed ...').
             check_time: preparation time [s], for the event.
+            resume: the rest of an interrupted path (accepted wherever it starts: the path
+                was, and the robot stopped on it or on its approach).
 
         Returns:
-            False when the path starts farther than max_start_distance (rejected).
+            False when a new path starts farther than max_start_distance (rejected).
         """
         moving = self.moving
         tcp = self.start_tcp()
         first = main.path.start
         d = float(np.linalg.norm(first - tcp))
         p = self.params
-        if d > p['max_start_distance']:
+        if not resume and min(float(np.linalg.norm(first - a)) for a in self.start_anchors()) \
+                > p['max_start_distance']:
             self.reject('Path.poses[0].pose.position', first.tolist(),
                         f'{d:.4g} m from the TCP > max_start_distance = '
                         f'{p["max_start_distance"]} m')
@@ -262,7 +301,15 @@ class PathFollower:
             self.active_key = key
         self.main = main
         self._resume = None
-        self._drift_ticks = 0
+        self._dropped_start = None
+        if not resume:
+            self._origin_start = main.path.start.copy()
+        self._episode = False
+        if not moving:                        # the reference is the measured state
+            self._travel.fill(0.0)
+            self._lag.fill(0.0)
+            self._resync_tick = None
+            self._resyncs = 0.0
         self._settle_ticks = 0
         self._stall_ticks = 0
         self.paths_adopted += 1
@@ -320,10 +367,16 @@ class PathFollower:
         self.ticks += 1
         speed = self._speed
         np.abs(ctl.z[:, 1] if ctl.order >= 2 else ctl.cmd.qd, out=speed)
-        self._lost *= math.exp(-T * 2.0 * math.pi * p['tracking_bandwidth'] / 3.0)
+        self._lag *= math.exp(-T * 2.0 * math.pi * p['tracking_bandwidth'] / 3.0)
         if period_ns > TICK_GAP_FACTOR * T * NS_PER_S:
             self.tick_gaps += 1
-            np.maximum(self._lost, period_ns / NS_PER_S - T, out=self._lost)
+            # the robot's controller continued the last command while this loop did not run
+            lost = self._gap
+            np.multiply(speed, period_ns / NS_PER_S - T, out=lost)
+            np.maximum(self._lag, lost, out=self._lag)
+        travel = self._gap
+        np.multiply(speed, T, out=travel)
+        self._travel += travel
         if period_ns > T * NS_PER_S:
             self._away_ns += period_ns - int(T * NS_PER_S)
         # the states that arrived while this loop did not run are still queued: the time the
@@ -335,11 +388,9 @@ class PathFollower:
         elif self.stale:
             self.stale, self._stale_braked = False, False
             gap = (now_ns - self._stale_since) / NS_PER_S + p['state_timeout']
-            # a robot (or sim) that stalled with its states lags by up to |qd_ref| gap
-            np.maximum(self._lost, gap, out=self._lost)
             self.event(f'joint_states are back after {gap:.3g} s')
         if not self.stale and self.state in (State.APPROACH, State.TRACKING):
-            slow = self._check_drift(age)
+            slow = self._check_drift(age) or slow
         self._pace(slow)
         if self.state == State.TRACKING and not ctl.stop_requested \
                 and ctl.cmd.sigma < self.main.duration:       # not while settling at the end
@@ -376,42 +427,75 @@ class PathFollower:
 
     def _check_drift(self, age: float) -> bool:
         """Compare the measured gap with its expected bound; True = slow down (module doc)."""
-        ctl, p, gap, tol = self.ctl, self.params, self._gap, self._tol
+        ctl, p, gap, tol, T = self.ctl, self.params, self._gap, self._tol, self.T
         np.subtract(self.q_meas, ctl.z[:, 0], out=gap)
         np.abs(gap, out=gap)
-        np.add(self._lost, age, out=tol)
-        tol *= self._speed
+        np.add(self._travel, self._lag, out=tol)
         tol += p['drift_tolerance']
         worst = float(gap.max())
         np.subtract(gap, tol, out=tol)
         excess = float(tol.max())
+        self._resyncs = max(0.0, self._resyncs - T / RESYNC_LEAK)
         if excess <= 0.0:
-            self._drift_ticks = 0
-            return False
-        self._drift_ticks += 1
-        sustained = self._drift_ticks * self.T >= p['drift_time']
-        if worst <= p['drift_abort'] and not sustained:
-            if self._drift_ticks == 1:
-                self.drift_excess += 1
-                name, value = first_far_joint(self.q_meas, ctl.z[:, 0], self.joint_names)
-                self.log.warn(f'measured {name} {value:.4g} rad from the reference, '
-                              f'{excess:.3g} rad over its expected gap: slowing down',
-                              throttle=1.0)
+            if self._episode and (self.ticks - self._excess_tick) * T >= p['drift_time']:
+                self._episode = False              # followed for drift_time: over
+            return self._episode
+        self._excess_tick = self.ticks
+        j = int(np.argmax(tol))
+        # a joint slower than its reference does not follow (stuck, starved); one faster than
+        # it is catching up (it overshoots): only the first kind counts against the budget
+        stuck = abs(float(self.qd_meas[j])) < float(self._speed[j])
+        since = math.inf if self._resync_tick is None else (self.ticks - self._resync_tick) * T
+        if worst > p['drift_abort']:
+            why = f'> drift_abort = {p["drift_abort"]} rad'
+        elif since < RESYNC_HOLDOFF:
+            why = (f'over drift_tolerance = {p["drift_tolerance"]} rad + the expected lag '
+                   f'{since:.3g} s after resynchronising the reference to it')
+        elif stuck and self._resyncs + 1.0 > RESYNC_BUDGET:
+            why = (f'over drift_tolerance = {p["drift_tolerance"]} rad + the expected lag, '
+                   f'{RESYNC_BUDGET + 1} resynchronisations within about '
+                   f'{RESYNC_LEAK * RESYNC_BUDGET:g} s')
+        else:
+            self._resync(age, excess, stuck)
             return True
         name, value = first_far_joint(self.q_meas, ctl.z[:, 0], self.joint_names)
-        why = (f'> drift_abort = {p["drift_abort"]} rad' if worst > p['drift_abort'] else
-               f'over drift_tolerance = {p["drift_tolerance"]} rad + the expected lag for '
-               f'drift_time = {p["drift_time"]} s')
         self.reject(f'JointState.position[{name}]',
                     float(self.q_meas[self.joint_names.index(name)]),
                     f'{value:.4g} rad from the reference {why}: braking')
         self.drift_stops += 1
-        self._drift_ticks = 0
+        self._episode = False
         self.record_stop('drift')
         ctl.hold()
         self._resume = None
+        self._dropped_start = self._origin_start    # the same path may be sent again
+        self.active_key = None
         self.set_state(State.STOPPING, 'measured state drifted from the reference', 'warn')
         return False
+
+    def _resync(self, age: float, excess: float, stuck: bool) -> None:
+        """Start a drift episode: the reference state becomes the measured one (module doc)."""
+        ctl, r = self.ctl, self.robot
+        self.drift_excess += 1
+        self._episode = True
+        self._resync_tick = self.ticks
+        self._resyncs += stuck
+        name, value = first_far_joint(self.q_meas, ctl.z[:, 0], self.joint_names)
+        q, qd = self._sync_q, self._sync_qd
+        np.multiply(self.qd_meas, age, out=q)
+        q += self.q_meas
+        np.clip(q, r.q_min, r.q_max, out=q)
+        np.clip(self.qd_meas, -r.qd_max, r.qd_max, out=qd)
+        if ctl.order >= 2:        # a viable state: it can brake before q's limits, (23)-(24)
+            alpha, beta, gamma, delta = ctl.limits.viability()
+            np.minimum(qd, alpha * q + beta, out=qd)
+            np.maximum(qd, gamma * q + delta, out=qd)
+        ctl.reset(q, qd if ctl.order >= 2 else None)
+        ctl.s_cap = 0.0                    # hold on the path until the robot follows
+        self._travel.fill(0.0)
+        self._lag.fill(0.0)
+        self.log.warn(f'measured {name} {value:.4g} rad from the reference, {excess:.3g} rad '
+                      'over its expected gap: reference resynchronised to the measured state, '
+                      'slowing down', throttle=1.0)
 
     def _pace(self, slow: bool) -> None:
         """Ramp the scaling cap down (slow) or back up at 1 / ik.stop_time [1/s]."""

@@ -193,6 +193,7 @@ class IKNode(Node):
         f = self.follower
         return dict(params=dict(self.params), known=f.known_keys(),
                     tcp=f.start_tcp() if f.have_state else None,
+                    anchors=f.start_anchors() if f.have_state else None,
                     q_seed=f.ctl.z[:, 0].copy())
 
     def _poll_worker(self) -> None:
@@ -216,7 +217,7 @@ class IKNode(Node):
             what = ('resumed the interrupted path' if prep.kind == 'resume'
                     else f'started a path of {prep.n_points} poses')
             self.follower.adopt(prep.trajectory, prep.approach, prep.key, what,
-                                prep.check_time)
+                                prep.check_time, resume=prep.kind == 'resume')
 
     # ------------------------------------------------------------------ services
     def _on_stop(self, request, response, cancel: bool = False):

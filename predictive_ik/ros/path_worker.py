@@ -104,8 +104,9 @@ def prepare(kind: str, seq: int, payload, snap: dict, frame_id: str) -> Prepared
             (trajectory, sigma [s])).
         seq: the job's number, returned as is.
         snap: the node's state when submitted: params (dict), known (keys of paths already
-            run), tcp (TCP [m] the path would start from now, or None), q_seed (static-IK
-            seed [rad]).
+            run), tcp (TCP [m] the path would start from now, or None), anchors (points [m]
+            a path may start within max_start_distance of: the TCP, and after a drift stop
+            the dropped path's start), q_seed (static-IK seed [rad]).
         frame_id: the frame the path must be in.
     """
     t0 = time.perf_counter()
@@ -132,7 +133,10 @@ def prepare(kind: str, seq: int, payload, snap: dict, frame_id: str) -> Prepared
                             time.perf_counter() - t0, started)
         if snap['tcp'] is not None:
             d = float(np.linalg.norm(req.points[0] - snap['tcp']))
-            if d > params['max_start_distance']:
+            # after a drift stop also the dropped path's start (PathFollower.start_anchors)
+            near = min(float(np.linalg.norm(req.points[0] - a))
+                       for a in snap.get('anchors') or (snap['tcp'],))
+            if near > params['max_start_distance']:
                 raise BadInput('Path.poses[0].pose.position', req.points[0].tolist(),
                                f'{d:.4g} m from the TCP > max_start_distance = '
                                f'{params["max_start_distance"]} m')

@@ -19,8 +19,11 @@ joint past its speed limit when they resume: iiwa_3 at 1.57 rad/s with 30 ms of 
 missing reached 1.86 rad/s held (qd_max 1.74), 1.565 continued (test_ros_sim_node); in a
 real-time benchmark run the IK node measured it at 2.66 rad/s 0.1 s after a 20 ms gap in the
 joint states. ``command_timeout`` 0 holds the command as it is. Once no command has arrived for
-``command_timeout`` [s] the robot holds the last continued position with zero velocity. Before
-the first command the reference is ``robot.q_home``.
+``command_timeout`` [s] the reference brakes to rest at ``robot.qdd_max`` and holds there
+(:func:`continue_command`); a reference that stopped dead at once had the P-PI loop brake at
+its torque limits, and the coupled arm swung planar_2 to 3.3 qd_max (test_following_stalls).
+The loop's velocity command is clamped to DRIVE_SPEED_FACTOR qd_max, as a drive's speed limit.
+Before the first command the reference is ``robot.q_home``.
 
 Pacing: with ``realtime_factor`` f > 0, a 1-period timer runs as many ticks as the wall clock
 (monotonic) asks for, ``floor(f * elapsed / timestep)`` in all; a backlog above
@@ -64,6 +67,10 @@ NODE_NAME = 'mujoco_sim'
 NS_PER_S = 1_000_000_000
 # defaults and ranges of the parameters: ros/parameters.py (SIM_NODE; command_timeout 50 ms =
 # 50 IK periods: the IK node is clearly gone)
+#: The drive's speed limit, a multiple of robot.qd_max [-]: the P-PI loop's velocity command
+#: is clamped to it (PPIController.qd_limit). Tracking never reaches it (qd_ref <= qd_max and
+#: a millirad lag); after a stall of this process it bounds the catch-up.
+DRIVE_SPEED_FACTOR = 1.2
 #: Largest backlog [ticks] caught up at once; a longer stall is dropped, not replayed.
 MAX_LAG_TICKS = 100
 #: Ticks run per timer callback when realtime_factor = 0 (keeps the executor responsive).
@@ -72,6 +79,46 @@ FAST_TICKS_PER_CALLBACK = 10
 #: the catch-up bursts of the pacing (up to MAX_LAG_TICKS) so that recorders lose none.
 COMMAND_DEPTH = 10
 STATE_DEPTH = 100
+
+
+def continue_command(q_ref, qd_ref, t: float, timeout: float, qdd_max, q_min, q_max, out,
+                     scratch):
+    """Return the reference t [s] after the last command (q_ref, qd_ref): continued, braked.
+
+    Up to ``timeout``: q = q_ref + t qd_ref, qd = qd_ref, qdd = 0. After it, each joint brakes
+    at its qdd_max a_j = sign(qd_j) qdd_max_j for tau_j = min(t - timeout, |qd_j| / qdd_max_j):
+    q += tau_j (qd_j - a_j tau_j / 2), qd = qd_j - a_j tau_j, qdd = -a_j while braking, then
+    rest. q is clipped to [q_min, q_max].
+
+    Args:
+        out: (q, qd, qdd) arrays written in place.
+        scratch: three float arrays and one bool array of the joints' size.
+    """
+    q, qd, qdd = out
+    a, tau, tmp, done = scratch
+    np.multiply(qd_ref, min(t, timeout), out=q)
+    q += q_ref
+    np.copyto(qd, qd_ref)
+    qdd.fill(0.0)
+    t_brake = t - timeout
+    if t_brake > 0.0:
+        np.abs(qd_ref, out=tau)
+        tau /= qdd_max                            # time to rest [s]
+        np.less(tau, t_brake, out=done)
+        np.minimum(tau, t_brake, out=tau)
+        np.sign(qd_ref, out=a)
+        a *= qdd_max
+        np.multiply(a, 0.5 * tau, out=tmp)        # q += tau (qd - a tau / 2)
+        np.subtract(qd_ref, tmp, out=tmp)
+        tmp *= tau
+        q += tmp
+        np.multiply(a, tau, out=tmp)
+        qd -= tmp
+        np.negative(a, out=qdd)
+        np.copyto(qd, 0.0, where=done)
+        np.copyto(qdd, 0.0, where=done)
+    np.clip(q, q_min, q_max, out=q)
+    return out
 
 
 class SimNode(Node):
@@ -101,6 +148,7 @@ class SimNode(Node):
         self.n = robot.n
         self.dt = self.config.sim.timestep
         self.plant = robot_plant(self.config, q0=robot.q_home, seed=int(seed))
+        self.plant.controller.qd_limit = DRIVE_SPEED_FACTOR * np.asarray(robot.qd_max)
         self._tcp_site = mujoco.mj_name2id(self.plant.model, mujoco.mjtObj.mjOBJ_SITE, TCP_SITE)
         if self._tcp_site < 0:
             raise InputError(f'the sim model has no site {TCP_SITE!r}')
@@ -110,8 +158,10 @@ class SimNode(Node):
         self.qd_ref = np.zeros(self.n)
         self.qdd_ref = np.zeros(self.n)
         self._stage = (np.zeros(self.n), np.zeros(self.n), np.zeros(self.n))
-        self._zero = np.zeros(self.n)
-        self._q_cont = np.zeros(self.n)         # the command continued at its velocity
+        self._cont = (np.zeros(self.n), np.zeros(self.n), np.zeros(self.n))  # continued
+        self._scratch = (np.zeros(self.n), np.zeros(self.n), np.zeros(self.n),
+                         np.zeros(self.n, dtype=bool))
+        self._qdd_max = np.asarray(robot.qdd_max, dtype=float)
         self._q_min, self._q_max = robot.q_min, robot.q_max
         self.commands_received = 0
         self.ticks = 0
@@ -199,7 +249,6 @@ class SimNode(Node):
         np.copyto(self.qdd_ref, self._stage[2])
         self.commands_received += 1
         self._last_command_tick = self.ticks
-        np.copyto(self._q_cont, self.q_ref)
 
     def _stage_command(self, msg: JointTrajectoryPoint) -> bool:
         """Fast path: copy a well-formed command into the staging arrays; False otherwise.
@@ -221,24 +270,16 @@ class SimNode(Node):
         return math.isfinite(float(q.sum()) + float(qd.sum()) + float(qdd.sum()))
 
     # ------------------------------------------------------------------ simulation
-    def _stale(self) -> bool:
-        if self._last_command_tick is None or self._timeout <= 0.0:
-            return False
-        return (self.ticks - self._last_command_tick) * self.dt > self._timeout
-
     def _reference(self):
-        """(q, qd, qdd) of this tick: the last command, continued at its velocity (module doc)."""
+        """(q, qd, qdd) of this tick: the last command, continued, then braked (module doc)."""
         if self._last_command_tick is None:
             return self.q_ref, self.qd_ref, self.qdd_ref
         age = self.ticks - self._last_command_tick
         if age == 0 or self._timeout <= 0.0:       # no timeout: the command is held as it is
             return self.q_ref, self.qd_ref, self.qdd_ref
-        if not self._stale():
-            np.multiply(self.qd_ref, age * self.dt, out=self._q_cont)
-            self._q_cont += self.q_ref
-            np.clip(self._q_cont, self._q_min, self._q_max, out=self._q_cont)
-            return self._q_cont, self.qd_ref, self._zero
-        return self._q_cont, self._zero, self._zero     # held where the continuation ended
+        return continue_command(self.q_ref, self.qd_ref, age * self.dt, self._timeout,
+                                self._qdd_max, self._q_min, self._q_max, self._cont,
+                                self._scratch)
 
     def step(self) -> bool:
         """One tick: plant step with this tick's reference, publications. False after a failure."""

@@ -31,6 +31,10 @@ through the off-diagonal terms of ``M``.
 
 A zero outer bandwidth opens the position loop (``Kp = 0``): pure velocity control, used to
 identify the inner loop.
+
+``qd_limit`` (None by default) clamps ``qd_cmd`` to ``+-qd_limit`` [rad/s], as a drive's speed
+limit does: without it a position error e asks for ``Kp e`` more speed (a robot 0.2 rad behind
+its reference after a stall of the simulation was measured at 6 times its speed limit).
 """
 from typing import NamedTuple, Optional
 
@@ -134,6 +138,8 @@ class PPIController:
         self._tau = np.zeros(n)           # applied torque [N m]
         self._sat_dir = np.zeros(n)       # tau_raw - tau: sign = clamped side, 0 = not clamped
         self._freeze = np.zeros(n, dtype=bool)
+        #: clamp of qd_cmd [rad/s], (n,) or None (module doc)
+        self.qd_limit = None
 
     @property
     def integral(self) -> np.ndarray:
@@ -190,6 +196,8 @@ class PPIController:
         np.subtract(q_ref, q, out=ev)
         ev *= kp
         ev += qd_ref
+        if self.qd_limit is not None:
+            np.clip(ev, -self.qd_limit, self.qd_limit, out=ev)
         ev -= qd
         # clamping: no integration where the last torque was clamped (sat_dir != 0) and e_v
         # pushes further in the same direction
