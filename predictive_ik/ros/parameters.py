@@ -59,8 +59,8 @@ CONFIG_RANGES = {
 #: ik_node's own run-time parameters (the IK's come from config_specs).
 IK_NODE = {
     'approach_speed': Spec(float, 0.1, 'peak speed of the approach [m/s]', 1e-3, 2.0),
-    'max_start_distance': Spec(float, 0.3, 'largest TCP - first point distance [m]', 0.0,
-                               2.0),
+    'max_start_distance': Spec(float, 0.3, 'largest TCP - first point distance (after a drift '
+                               "stop also: the dropped path's first point) [m]", 0.0, 2.0),
     'approach_threshold': Spec(float, 1e-3, 'start offset without approach segment [m]', 0.0,
                                0.1),
     'max_path_points': Spec(int, 10000, 'largest number of poses [-]', 2, 1_000_000),
@@ -69,11 +69,14 @@ IK_NODE = {
     'drift_tolerance': Spec(float, 0.05, 'measured - reference gap expected at rest, the '
                             "robot loop's tracking error [rad]", 1e-4, 3.0),
     'drift_abort': Spec(float, 0.5, 'a larger measured - reference gap brakes at once '
-                        '(a collision; a dead joint is caught by drift_time) [rad]', 1e-4, 6.0),
-    'drift_time': Spec(float, 0.2, 'a gap over its expected bound this long brakes; a shorter '
-                       'one slows s down [s]', 1e-3, 10.0),
+                        '(a collision; a dead joint is caught by repeated '
+                        'resynchronisations) [rad]', 1e-4, 6.0),
+    'drift_time': Spec(float, 0.2, 'after a gap over its expected bound (the reference is '
+                       'resynchronised to the measured state), s stays at 0 until the gap has '
+                       'been within the bound this long [s]', 1e-3, 10.0),
     'tracking_bandwidth': Spec(float, 4.0, "bandwidth of the robot's position loop: the lag "
-                               'after a late tick decays with 3 / (2 pi f) [Hz]', 0.01, 1000.0),
+                               'after a stall or a late tick decays with 3 / (2 pi f) [Hz]',
+                               0.01, 1000.0),
     'state_timeout': Spec(float, 0.02, 'joint_states older than this: slow down along the '
                           'path [s]', 1e-3, 10.0),
     'state_brake_timeout': Spec(float, 0.1, 'joint_states older than this: brake at the '
