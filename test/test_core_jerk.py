@@ -122,7 +122,7 @@ def test_jerk_order_keeps_x1_as_well_as_acceleration_order(x1_runs):
     ('figure8', 1.0, 3e-4, 'hierarchical'),   # measured 2.7e-6 m (r = 2: 6.9e-4 m)
 ])
 def test_jerk_order_on_path_set_cases(name, t_tot, e_bound, formulation):
-    """r = 3 on a fast and a slow path it was not tuned on: finished, no failure."""
+    """Jerk input (r = 3) on a fast and a slow path it was not tuned on: finished, no failure."""
     kin = default_kinematics(CFG)
     path = load_eval_path_file(config_file('path_set.yaml'))[name].path
     cfg = CFG.with_ik(order=3, formulation=formulation)

@@ -253,16 +253,16 @@ def add_step(x, NT, off, d, z):
             x[k] += zc * row[k]
 
 
-@njit(cache=True, nogil=True)
-def solve_on_active_set(H, f, A, lo, hi, d, m, lam0, tol, z, lam, L, G, M, g, rhs, act):
+@njit(cache=True, nogil=True, fastmath=FAST)
+def solve_on_active_set(H, f, A, lo, hi, d, m, lam0, tol, z, lam, L, GT, M, g, rhs, act):
     """Solve the level's QP with the rows active last tick held, if that is its optimum.
 
     The rows j with lam0[j] != 0 are held at their bound (hi where lam0 > 0, lo where < 0);
-    with H = L L', G = L^-1 A_W', g = L^-1 f: (G' G) lam_W = -(b_W + G' g) and
+    with H = L L', G = L^-1 A_W' (kept as GT = G'), g = L^-1 f: (G' G) lam_W = -(b_W + G' g) and
     z = -L^-T (g + G lam_W). True (z, lam written; lam > 0 at an upper bound, < 0 at a lower
     one, 0 elsewhere: DAQP's convention) when the KKT conditions hold: every row within tol
     of its bounds and every held row's multiplier of its side's sign. False when they do not
-    or the held rows are dependent: the caller solves the level with DAQP. Work: L, G, M
+    or the held rows are dependent: the caller solves the level with DAQP. Work: L, GT, M
     (>= d x d), g, rhs (>= d), act (>= d, integer).
     """
     k = 0
@@ -290,21 +290,22 @@ def solve_on_active_set(H, f, A, lo, hi, d, m, lam0, tol, z, lam, L, G, M, g, rh
             acc -= L[i, c] * g[c]
         g[i] = acc / L[i, i]
         for a in range(k):
+            row = GT[a]
             acc = A[act[a] * d + i]
             for c in range(i):
-                acc -= L[i, c] * G[c, a]
-            G[i, a] = acc / L[i, i]
+                acc -= L[i, c] * row[c]
+            row[i] = acc / L[i, i]
     for a in range(k):                  # rhs = -(b_W + G' g), M = chol(G' G)
         row = act[a]
         acc = hi[row] if lam0[row] > 0.0 else lo[row]
         for i in range(d):
-            acc += G[i, a] * g[i]
+            acc += GT[a, i] * g[i]
         rhs[a] = -acc
     for a in range(k):
         for b in range(a + 1):
             acc = 0.0
             for i in range(d):
-                acc += G[i, a] * G[i, b]
+                acc += GT[a, i] * GT[b, i]
             for c in range(b):
                 acc -= M[a, c] * M[b, c]
             if a == b:
@@ -326,11 +327,11 @@ def solve_on_active_set(H, f, A, lo, hi, d, m, lam0, tol, z, lam, L, G, M, g, rh
     for a in range(k):
         if rhs[a] * lam0[act[a]] < 0.0:   # the held row pulls the wrong way: not optimal
             return False
-    for i in range(d):                  # z = -L^-T (g + G lam_W)
-        acc = g[i]
-        for a in range(k):
-            acc += G[i, a] * rhs[a]
-        g[i] = acc
+    for a in range(k):                  # z = -L^-T (g + G lam_W)
+        la = rhs[a]
+        row = GT[a]
+        for i in range(d):
+            g[i] += row[i] * la
     for i in range(d - 1, -1, -1):      # L' w = g + G lam_W, z = -w
         acc = g[i]
         for c in range(i + 1, d):
