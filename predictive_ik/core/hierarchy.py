@@ -33,6 +33,7 @@ from numba import njit
 import numpy as np
 import scipy.sparse as sp
 
+from predictive_ik.core.dual_qp import OPTIMAL, solve_dual
 from predictive_ik.core.qp import QPResult
 
 #: Terms that make a rank-deficient later level definite: (ident, w4) adds
@@ -70,6 +71,8 @@ DAQP_LEVEL = {'iter_limit': 2000, 'primal_tol': 1e-9}
 #: bounds relaxed by each of DEGENERATE_SLACK in turn (the QP's bounds lie BOUND_MARGIN = 1e-6
 #: inside the limits; the applied move is clipped to its box, controller.step).
 RETRY = ({}, {}, {'eps_prox': 1e-6}, {}, {})
+#: solve_dual's iteration cap: this many times the level's dimension plus its rows [-].
+DUAL_ITER_FACTOR = 5
 #: Measured (Table I X1 / X2, hierarchical, seeds 0-3, p = 3 and 5): with 1e-6 alone 36
 #: failed levels in 72 runs (e.g. X1 0.5 s p = 5 seed 2: 9); with 1e-5 after it, 0 on the
 #: reruns of the runs that had failed.
@@ -469,6 +472,9 @@ class NullSpaceHierarchy:
         self._z = np.zeros(nv)
         self._lam = np.zeros(nc)
         self._lam_zero = np.zeros(nc)
+        self._dual_work = (np.zeros((nv, nv)), np.zeros((nv, nv)), np.zeros(nv), np.zeros(nv),
+                           np.zeros(nv), np.zeros(nv), np.zeros(nv, dtype=np.intp),
+                           np.zeros(nv, dtype=np.intp))
         self._work = (self._Wt, self._v, self._w, self._H, self._f, self._RN, self._res,
                       self._PN, self._g4, self._A, self._hi, self._lo, self._kept, self._lam0,
                       self._z, self._lam, np.zeros((nv, nv)), np.zeros((nv, nv)),
@@ -482,6 +488,8 @@ class NullSpaceHierarchy:
         #: later levels whose optimum was found by holding the rows active last tick
         #: (solve_on_active_set), without DAQP
         self.held = 0
+        #: later levels DAQP declared infeasible that went to solve_dual
+        self.dual_solves = 0
         #: later levels solved again with DAQP's proximal iterations
         self.retries = 0
         self._s_gap = np.zeros(qp.nv - qp.nu)
@@ -559,15 +567,21 @@ class NullSpaceHierarchy:
         return QPResult(True, status, 0, time.perf_counter() - t0)
 
     def _retry(self, dim: int, m: int, x: np.ndarray, slack: float):
-        """Solve again a level DAQP declared infeasible: cold, proximal, then wider bounds.
+        """Solve again a level DAQP declared infeasible (RETRY, then solve_dual).
 
-        Returns (z, flag, info, slack): the wider bounds stay for the levels below.
+        DAQP cold, with its proximal iterations, then the Goldfarb-Idnani method
+        (core/dual_qp.py) on the same rows, then DAQP with wider bounds. Returns
+        (z, flag, info, slack): the wider bounds stay for the levels below.
         """
         d = self.qp.data
         z, flag, info = None, 0, None
         relax = len(RETRY) - len(DEGENERATE_SLACK)
         for attempt in range(1, len(RETRY)):
             self.retries += 1
+            if attempt == relax:
+                z, flag, info = self._solve_dual(dim, m)
+                if flag == 1:
+                    break
             if attempt >= relax:
                 slack += DEGENERATE_SLACK[attempt - relax]
                 m = level_rows(self._NT, self._geom[0], dim, x, self._c_ptr, self._c_col,
@@ -581,3 +595,18 @@ class NullSpaceHierarchy:
             if flag in (1, 2):
                 break
         return z, flag, info, slack
+
+    def _solve_dual(self, dim: int, m: int):
+        """Solve the level by solve_dual; (z, 1, {'lam': DAQP's multipliers}) when optimal."""
+        self.dual_solves += 1
+        z, lam = self._z, self._lam
+        J, R, dv, zd, r, u, act, side = self._dual_work
+        status, _, q = solve_dual(self._H, self._f, self._A, self._lo, self._hi, dim, m,
+                                  DAQP_LEVEL['primal_tol'], DUAL_ITER_FACTOR * (dim + m), z, J,
+                                  R, dv, zd, r, u, act, side)
+        if status != OPTIMAL:
+            return None, -1, None
+        lam[:m] = 0.0
+        for a in range(q):
+            lam[act[a]] = -u[a] * side[a]     # DAQP: lam > 0 at an upper bound, < 0 at a lower
+        return z[:dim], 1, {'lam': lam[:m]}
