@@ -20,6 +20,13 @@ secondary level too held the stop after X1 at 2 s for 4 s; w4 on the scaling lev
 reference harsher (MuJoCo TCP 2.9e-3 m off X1 at 2 s); eps |x - x_last|^2 about the last
 tick's solution kept a self-motion oscillating at rest.
 
+Each later level is first solved on the rows active at its optimum one tick earlier
+(solve_on_active_set, kept only when its KKT conditions hold), else by DAQP warm-started from
+those multipliers; a level DAQP declares infeasible is retried (RETRY: cold, proximal, the
+dual method of core/dual_qp.py, then wider bounds). Every level's H is scaled to a unit
+largest diagonal, the scaling level is skipped when every s_i is at its cap, and the basis
+is kept as rows and reflected in place (docs/hierarchy.md gives the tick cost of each).
+
 This is the null-space method of prioritised least squares (Siciliano and Slotine 1991;
 Kanoun, Lamiraux and Wieber 2011, [7] of the paper), with the inequalities kept as
 constraints of every level. The earlier form with lock rows A_j x = A_j x_j* failed on
@@ -62,7 +69,8 @@ LEVEL_SLACK = 1e-7
 ZERO_ROW = 1e-9
 #: Relative size below which a Householder column counts as dependent (rank) [-].
 RANK_TOL = 1e-10
-#: DAQP settings of the later levels (stateless, cold-started: no history).
+#: DAQP settings of the later levels (warm-started from the level's last multipliers, or cold
+#: when NullSpaceHierarchy.warm_start is False).
 DAQP_LEVEL = {'iter_limit': 2000, 'primal_tol': 1e-9}
 #: Retries of a later level DAQP declared infeasible (or cycling) although z = 0 is feasible:
 #: a degenerate set of active rows (measured: 20 rows tight within 1e-7 in 25 dimensions, the
