@@ -16,12 +16,12 @@ these:
 """
 import numpy as np
 import pytest
+from test_following_state_machine import resume_in_process
 
 from predictive_ik.config import load_config
 from predictive_ik.core import make_controller
 from predictive_ik.following import PathFollower, RecordingLog, State
-from predictive_ik.paths import (approach_table, LinePath, remaining_trajectory,
-                                 SampledTrajectory, Trajectory)
+from predictive_ik.paths import approach_table, LinePath, SampledTrajectory, Trajectory
 from predictive_ik.robot.kinematics import default_kinematics
 from predictive_ik.ros.parameters import IK_NODE, SIM_NODE
 from predictive_ik.ros.sim_node import continue_command, DRIVE_SPEED_FACTOR, MAX_LAG_TICKS
@@ -96,14 +96,7 @@ class SimLoop:
 
     def ik_tick(self, period_ns=T_NS, deliver=True):
         f = self.f
-        resume = f.supervise(self.now, period_ns)
-        if resume is not None:
-            rest = remaining_trajectory(resume[0], resume[1], 64)
-            if rest is None:
-                f.nothing_to_resume()
-            else:
-                f.adopt(SampledTrajectory(rest), what='resumed the interrupted path',
-                        resume=True)
+        resume_in_process(f, f.supervise(self.now, period_ns))
         cmd = f.ctl.step()
         self.cmds.append((cmd.q.copy(), cmd.qd.copy(), cmd.qdd.copy()))
         if deliver:

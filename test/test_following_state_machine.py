@@ -30,6 +30,17 @@ def kin():
     return default_kinematics(CFG, max_batch=16)
 
 
+def resume_in_process(f, resume, max_knots=64):
+    """Do here what ik_node's path worker does with a resume job of ``f.supervise``."""
+    if resume is None:
+        return
+    rest = remaining_trajectory(resume[0], resume[1], max_knots)
+    if rest is None:
+        f.nothing_to_resume()
+    else:
+        f.adopt(SampledTrajectory(rest), what='resumed the interrupted path', resume=True)
+
+
 class Loop:
     """A follower around the shipped controller, closed by an ideal plant."""
 
@@ -61,14 +72,7 @@ class Loop:
             self.meas = (self.meas[0] + self.meas[1] * stall_ns * 1e-9, self.meas[1])
         if self.feed:
             f.measured(self.meas[0] + self.offset, self.meas[1], self.now)
-        resume = f.supervise(self.now, T_NS + stall_ns)
-        if resume is not None:
-            rest = remaining_trajectory(resume[0], resume[1], 64)
-            if rest is None:
-                f.nothing_to_resume()
-            else:
-                f.adopt(SampledTrajectory(rest), what='resumed the interrupted path',
-                        resume=True)
+        resume_in_process(f, f.supervise(self.now, T_NS + stall_ns))
         cmd = f.ctl.step()
         self.cmds.append((cmd.q.copy(), cmd.qd.copy(), cmd.qdd.copy(), cmd.s))
         self.meas = (cmd.q.copy(), cmd.qd.copy())

@@ -193,16 +193,19 @@ def advance(x, u_lo, u_hi, z, phi_t, gamma, C_safe, h_safe, z_next, u, scale=1.0
 
 
 @njit(**JIT)
-def _ramp_top(h, c, a0, g, inv_2j):
-    """Largest u with c u + max(a0 + g u, 0)^2 inv_2j <= h (c, g > 0); -inf if none."""
+def _ramp_top(h, c, a0, g, inv_2j, lin):
+    """Largest u with c u + max(w, 0)^2 inv_2j + max(w, 0) lin <= h, w = a0 + g u (c, g > 0).
+
+    -inf if none; lin = 0 without the one-period term (r = 2), and 0 whenever inv_2j is.
+    """
     u = h / c
     if inv_2j == 0.0 or a0 + g * u <= 0.0:
-        return u                      # the quadratic term is inactive there
-    # w = a0 + g u > 0: inv_2j w^2 + (c / g) w - (h + c a0 / g) = 0, the positive root
+        return u                      # the ramp terms are inactive there
+    # w > 0: inv_2j w^2 + (c / g + lin) w - (h + c a0 / g) = 0, the positive root
     rhs = h + c * a0 / g
     if rhs < 0.0:
         return -np.inf
-    bb = c / g
+    bb = c / g + lin
     w = 2.0 * rhs / (bb + np.sqrt(bb * bb + 4.0 * inv_2j * rhs))
     return (w - a0) / g
 
@@ -223,29 +226,14 @@ def ramp_bounds(lo, hi, rows, coef, inv_2j, a0, gain, u1_lo, u1_hi):
         c = coef[k]
         h = hi[rows[k]]
         if h < np.inf:
-            top = _ramp_top(h, c, a0[j], gain, inv_2j[k])
+            top = _ramp_top(h, c, a0[j], gain, inv_2j[k], 0.0)
             if top < u1_hi[j]:
                 u1_hi[j] = top
         g = -lo[rows[k]]
         if g < np.inf:
-            bot = -_ramp_top(g, c, -a0[j], gain, inv_2j[k])
+            bot = -_ramp_top(g, c, -a0[j], gain, inv_2j[k], 0.0)
             if bot > u1_lo[j]:
                 u1_lo[j] = bot
-
-
-@njit(**JIT)
-def _ramp_top_tick(h, c, a0, g, inv_2j, lin):
-    """Largest u with c u + max(w, 0)^2 inv_2j + max(w, 0) lin <= h, w = a0 + g u (c, g > 0)."""
-    u = h / c
-    if inv_2j == 0.0 or a0 + g * u <= 0.0:
-        return u                      # the ramp terms are inactive there
-    # w > 0: inv_2j w^2 + (c / g + lin) w - (h + c a0 / g) = 0, the positive root
-    rhs = h + c * a0 / g
-    if rhs < 0.0:
-        return -np.inf
-    bb = c / g + lin
-    w = 2.0 * rhs / (bb + np.sqrt(bb * bb + 4.0 * inv_2j * rhs))
-    return (w - a0) / g
 
 
 @njit(**JIT)
@@ -278,12 +266,12 @@ def jerk_ramp_bounds(lo, hi, rows, coef, inv_2j, slope, z, tau1, move_unit, u1_l
         lin = half if inv_2j[k] > 0.0 else 0.0
         h = hi[rows[k]]
         if h < np.inf:
-            top = _ramp_top_tick(h, c, w0, g, inv_2j[k], lin)
+            top = _ramp_top(h, c, w0, g, inv_2j[k], lin)
             if top < u1_hi[j]:
                 u1_hi[j] = top
         lo_k = -lo[rows[k]]
         if lo_k < np.inf:
-            bot = -_ramp_top_tick(lo_k, c, -w0, g, inv_2j[k], lin)
+            bot = -_ramp_top(lo_k, c, -w0, g, inv_2j[k], lin)
             if bot > u1_lo[j]:
                 u1_lo[j] = bot
 
