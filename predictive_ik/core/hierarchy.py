@@ -511,9 +511,9 @@ class NullSpaceHierarchy:
         implied by the box and left out of the later levels (they are parallel to it, a
         degenerate set for DAQP).
 
-        Returns ok False only when level 1 fails. A later level that fails (rare: 0 on the
-        path set, at most 1 in 1000 ticks on X1) leaves x at the levels above, which meet
-        every bound; its name is in the status and it is counted in ``failed``.
+        Returns ok False only when level 1 fails. A later level that fails every retry
+        (measured: none on Table I or the path set, seeds 0-3) leaves x at the levels above,
+        which meet every bound; its name is in the status and it is counted in ``failed``.
         """
         t0 = time.perf_counter()
         qp, d = self.qp, self.qp.data
