@@ -7,8 +7,8 @@ from scipy.optimize import lsq_linear
 
 from predictive_ik import load_config
 from predictive_ik.core import make_controller, run_closed_loop
-from predictive_ik.core.hierarchy import (LEVEL_SLACK, null_space_update, RANK_TOL,
-                                          solve_on_active_set)
+from predictive_ik.core.hierarchy import (LEVEL_SLACK, null_space_update, project_rows,
+                                          RANK_TOL, solve_on_active_set)
 from predictive_ik.paths import distance_to_path, path_x1, Trajectory
 from predictive_ik.robot.kinematics import default_kinematics
 from predictive_ik.robot.static_ik import static_ik
@@ -36,15 +36,21 @@ def test_null_space_update_against_svd():
     """
     rng = np.random.default_rng(3)
     nv = 12
+    x, res = np.zeros(nv), np.zeros(4)
+
+    def update(R, NT, off, d):
+        project_rows(R, 0, R.shape[0], NT, off, d, x, np.zeros(R.shape[0]), Wt, res)
+        return null_space_update(Wt, R.shape[0], NT, off, d, RANK_TOL, v, w)
+
     for R in (rng.normal(size=(4, nv)), np.vstack([rng.normal(size=(2, nv))] * 2)):
         NT, Wt, v, w = np.eye(nv), np.zeros((4, nv)), np.zeros(nv), np.zeros(nv)
-        rank = null_space_update(R, NT, 0, nv, RANK_TOL, Wt, v, w)
+        rank = update(R, NT, 0, nv)
         assert rank == np.linalg.matrix_rank(R)
         basis = NT[rank:].T
         np.testing.assert_allclose(R @ basis, 0.0, atol=1e-12)
         np.testing.assert_allclose(basis.T @ basis, np.eye(nv - rank), atol=1e-12)
         R2 = rng.normal(size=(3, nv))
-        rank2 = null_space_update(R2, NT, rank, nv - rank, RANK_TOL, Wt, v, w)
+        rank2 = update(R2, NT, rank, nv - rank)
         assert rank2 == 3
         basis2 = NT[rank + rank2:].T
         np.testing.assert_allclose(np.vstack([R, R2]) @ basis2, 0.0, atol=1e-12)

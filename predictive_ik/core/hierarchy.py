@@ -25,7 +25,8 @@ Each later level is first solved on the rows active at its optimum one tick earl
 those multipliers; a level DAQP declares infeasible is retried (RETRY: cold, proximal, the
 dual method of core/dual_qp.py, then wider bounds). Every level's H is scaled to a unit
 largest diagonal, the scaling level is skipped when every s_i is at its cap, and the basis
-is kept as rows and reflected in place (docs/hierarchy.md gives the tick cost of each).
+is kept as rows and reflected in place, and the levels run in one compiled call until one
+needs DAQP (docs/hierarchy.md gives the tick cost of each).
 
 This is the null-space method of prioritised least squares (Siciliano and Slotine 1991;
 Kanoun, Lamiraux and Wieber 2011, [7] of the paper), with the inequalities kept as
@@ -72,6 +73,8 @@ RANK_TOL = 1e-10
 #: DAQP settings of the later levels (warm-started from the level's last multipliers, or cold
 #: when NullSpaceHierarchy.warm_start is False).
 DAQP_LEVEL = {'iter_limit': 2000, 'primal_tol': 1e-9}
+#: The same primal tolerance, for the KKT check of solve_on_active_set (compiled code).
+DAQP_LEVEL_TOL = DAQP_LEVEL['primal_tol']
 #: Retries of a later level DAQP declared infeasible (or cycling) although z = 0 is feasible:
 #: a degenerate set of active rows (measured: 20 rows tight within 1e-7 in 25 dimensions, the
 #: smoothing level at p = 5), reached from the warm start on 47 of 12000 levels of X1 1 s
@@ -94,31 +97,44 @@ FAST = {'reassoc', 'contract'}
 
 
 @njit(cache=True, nogil=True, fastmath=FAST)
-def _dot(a, b):
-    """Return a' b of two contiguous vectors (SIMD: the sum may be reassociated)."""
+def _dot(a, b, n):
+    """Return a[:n]' b[:n] (SIMD: the sum may be reassociated)."""
     acc = 0.0
-    for k in range(a.shape[0]):
+    for k in range(n):
         acc += a[k] * b[k]
     return acc
 
 
 @njit(cache=True, nogil=True, fastmath=FAST)
-def null_space_update(R, NT, off, d, tol, Wt, v, w):
+def project_rows(R, r0, r1, NT, off, d, x, b, RN, res):
+    """RN[a, :d] = R[r0 + a] N and res[a] = R[r0 + a] x - b[r0 + a] for the rows [r0, r1).
+
+    N' = NT[off:off + d]: the basis vectors are rows of NT (contiguous over x).
+    """
+    nv = x.shape[0]
+    for a in range(r1 - r0):
+        row = R[r0 + a]
+        res[a] = _dot(row, x, nv) - b[r0 + a]
+        out = RN[a]
+        for c in range(d):
+            out[c] = _dot(row, NT[off + c], nv)
+
+
+@njit(cache=True, nogil=True, fastmath=FAST)
+def null_space_update(Wt, r, NT, off, d, tol, v, w):
     """Reflect the basis rows NT[off:off + d] so that the trailing ones span R's null space.
 
-    The rows NT[off:off + d] (orthonormal, in x-space) span the null space of the levels
-    above. Householder QR of W = (R N)' (d x r, kept as Wt = R N, r x d), with each reflector
+    Wt = R N (r x d, overwritten; project_rows) are the rows R in the basis, whose rows
+    NT[off:off + d] are orthonormal (x-space). Householder QR of W = (R N)', each reflector
     I - 2 v v' / v'v also applied to the basis: N <- N H. Returns the rank k of R N; the rows
     NT[off + k:off + d] then span {x in span N : R x = 0}. A column whose remaining norm is
-    below tol max|R N| is dependent and skipped. Wt (>= r x d), v (>= d), w (>= nv) are work.
+    below tol max|R N| is dependent and skipped. v (>= d), w (>= nv) are work.
     """
-    r, nv = R.shape
+    nv = NT.shape[1]
     scale = 0.0
     for j in range(r):
         for i in range(d):
-            acc = _dot(R[j], NT[off + i])
-            Wt[j, i] = acc
-            scale = max(scale, abs(acc))
+            scale = max(scale, abs(Wt[j, i]))
     rank = 0
     for j in range(r):
         if rank >= d:
@@ -138,13 +154,15 @@ def null_space_update(R, NT, off, d, tol, Wt, v, w):
         for i in range(m):
             vv += v[i] * v[i]
         for jj in range(j + 1, r):
+            row = Wt[jj]
             dot = 0.0
             for i in range(m):
-                dot += v[i] * Wt[jj, rank + i]
+                dot += v[i] * row[rank + i]
             g = 2.0 * dot / vv
             for i in range(m):
-                Wt[jj, rank + i] -= g * v[i]
-        w[:nv] = 0.0
+                row[rank + i] -= g * v[i]
+        for k in range(nv):
+            w[k] = 0.0
         for i in range(m):
             vi = v[i]
             row = NT[off + rank + i]
@@ -160,82 +178,129 @@ def null_space_update(R, NT, off, d, tol, Wt, v, w):
 
 
 @njit(cache=True, nogil=True, fastmath=FAST)
-def level_cost(R, b, r0, r1, NT, off, d, x, P4, q4, eps, ident, H, f, RN, res, PN, g4):
+def level_cost(R, b, r0, r1, NT, N, off, d, x, eps, ident, w4, v_ptr, v_col, v_val, diag4,
+               delta4, H, f, RN, res, Yt, y, g4):
     """H (d x d, flat) and f of level [r0, r1) of R over x + N z (N' = NT[off:off + d]).
 
-    H = RN' RN + eps N' P4 N + ident I, f = RN' (R x - b) + eps N' (P4 x + q4), with
-    RN = R[r0:r1] N: the level plus eps times the last level 1/2 x' P4 x + q4' x plus
-    ident |z|^2 (a proximal term about the level above's solution), both divided by the
-    largest diagonal entry of H. P4 is symmetric.
+    H = Y' Y + ident I, f = Y' y with the rows Y = [R[r0:r1] N; sqrt(eps) R4 N] and their
+    residuals y = [R[r0:r1] x - b; sqrt(eps) (R4 x - b4)]: the level plus eps times the last
+    level plus ident |z|^2 (a proximal term about the level above's solution), all divided by
+    the largest diagonal entry of H. R4 = [V; diag(diag4)] are the last level's rows from row
+    w4 of R (V in CSR: v_ptr, v_col, v_val; constant); N = NT[off:off + d]' (x-major, >= nv
+    x d, transpose_basis) gives V N as sums of contiguous rows. With delta4 >= 0 every diag4^2 is
+    delta4: the diagonal rows give eps delta4 I (N is orthonormal) and eps N' g4,
+    g4 = diag4 (diag4 x - b4). RN = R[r0:r1] N is kept (the next level's null space); Yt
+    (Y', >= d x rows), y, g4 (>= nv) are work.
     """
-    nr = r1 - r0
     nv = x.shape[0]
+    nr = r1 - r0
+    project_rows(R, r0, r1, NT, off, d, x, b, RN, res)
     for a in range(nr):
-        res[a] = _dot(R[r0 + a], x) - b[r0 + a]
+        y[a] = res[a]
         for c in range(d):
-            RN[a, c] = _dot(R[r0 + a], NT[off + c])
-    if eps > 0.0:                        # PN' = N' P4 (rows), g4 = P4 x + q4
-        for k in range(nv):
-            g4[k] = q4[k] + _dot(P4[k], x)
-        for c in range(d):
-            basis = NT[off + c]
-            out = PN[c]
-            for k in range(nv):
-                out[k] = _dot(P4[k], basis)
+            Yt[c, a] = RN[a, c]
+    ny = nr
+    diag = ident
+    uniform = eps > 0.0 and delta4 >= 0.0
+    if eps > 0.0:
+        se = math.sqrt(eps)
+        n_v = v_ptr.shape[0] - 1
+        for a in range(n_v):
+            acc = -b[w4 + a]
+            for e in range(v_ptr[a], v_ptr[a + 1]):
+                acc += v_val[e] * x[v_col[e]]
+            y[ny + a] = se * acc
+        vn = g4                          # a row of V N, then its column in Yt
+        for a in range(n_v):
+            for c in range(d):
+                vn[c] = 0.0
+            for e in range(v_ptr[a], v_ptr[a + 1]):
+                val = se * v_val[e]
+                nk = N[v_col[e]]
+                for c in range(d):
+                    vn[c] += val * nk[c]
+            for c in range(d):
+                Yt[c, ny + a] = vn[c]
+        ny += n_v
+        d_row0 = w4 + n_v
+        n_d = diag4.shape[0]
+        if uniform:
+            diag += eps * delta4
+            for k in range(n_d):
+                g4[k] = eps * diag4[k] * (diag4[k] * x[k] - b[d_row0 + k])
+            for k in range(n_d, nv):
+                g4[k] = 0.0
+        else:
+            for k in range(n_d):
+                y[ny + k] = se * (diag4[k] * x[k] - b[d_row0 + k])
+                sd = se * diag4[k]
+                for c in range(d):
+                    Yt[c, ny + k] = sd * NT[off + c, k]
+            ny += n_d
     for i in range(d):
-        acc = 0.0
-        for a in range(nr):
-            acc += RN[a, i] * res[a]
-        if eps > 0.0:
-            acc += eps * _dot(NT[off + i], g4)
+        yi = Yt[i]
+        acc = _dot(yi, y, ny)
+        if uniform:
+            acc += _dot(NT[off + i], g4, nv)
         f[i] = acc
+        base = i * d
         for j in range(i, d):
-            acc = 0.0
-            for a in range(nr):
-                acc += RN[a, i] * RN[a, j]
-            if eps > 0.0:
-                acc += eps * _dot(NT[off + i], PN[j])
-            if i == j:
-                acc += ident
-            H[i * d + j] = acc
-            H[j * d + i] = acc
+            H[base + j] = _dot(yi, Yt[j], ny)
+        H[base + i] += diag
     # scaled to a unit largest diagonal (same minimiser): DAQP's tolerances are absolute, and
     # the secondary level's H spans 1e-9 .. 2e-4 (X1 p = 5: warm-started solutions off their
     # bounds by up to 1.9e-4 unscaled)
     top = 0.0
     for i in range(d):
         top = max(top, H[i * d + i])
-    if top > 0.0:
-        inv = 1.0 / top
-        for i in range(d * d):
-            H[i] *= inv
-        for i in range(d):
-            f[i] *= inv
+    inv = 1.0 / top if top > 0.0 else 1.0
+    for i in range(d):
+        base = i * d
+        H[base + i] *= inv
+        for j in range(i + 1, d):
+            hij = H[base + j] * inv
+            H[base + j] = hij
+            H[j * d + i] = hij
+        f[i] *= inv
 
 
 @njit(cache=True, nogil=True)
-def level_rows(NT, off, d, x, c_ptr, c_col, c_val, lo_c, hi_c, slack, screen, A, hi, lo, kept,
+def transpose_basis(NT, off, d, N):
+    """N[:, :d] = NT[off:off + d]': the basis x-major (the rows of C N sum rows of N)."""
+    for c in range(d):
+        row = NT[off + c]
+        for k in range(NT.shape[1]):
+            N[k, c] = row[k]
+
+
+@njit(cache=True, nogil=True, fastmath=FAST)
+def level_rows(N, d, x, c_ptr, c_col, c_val, lo_c, hi_c, slack, screen, A, hi, lo, kept,
                lam_rows, lam0):
     """Write the level's constraint rows in z; returns their number m.
 
     The rows i of C (CSR: c_ptr, c_col, c_val) with screen[i] whose C_i N is not zero go to
     A (m x d, flat), with the bounds lo_c - C_i x - slack and hi_c - C_i x + slack; kept[m]
     = i, and lam0[m] = lam_rows[i] (the level's multipliers of the last tick, by row of C).
+    N = the basis x-major (transpose_basis).
     """
     m = 0
     for i in range(screen.shape[0]):
         if not screen[i]:
             continue
+        base = m * d
+        for c in range(d):
+            A[base + c] = 0.0
         cx = 0.0
         for e in range(c_ptr[i], c_ptr[i + 1]):
-            cx += c_val[e] * x[c_col[e]]
+            col = c_col[e]
+            val = c_val[e]
+            cx += val * x[col]
+            nk = N[col]
+            for c in range(d):
+                A[base + c] += val * nk[c]
         norm2 = 0.0
         for c in range(d):
-            acc = 0.0
-            for e in range(c_ptr[i], c_ptr[i + 1]):
-                acc += c_val[e] * NT[off + c, c_col[e]]
-            A[m * d + c] = acc
-            norm2 += acc * acc
+            norm2 += A[base + c] * A[base + c]
         if norm2 <= ZERO_ROW * ZERO_ROW:
             continue
         hi[m] = min(hi_c[i] - cx + slack, 1e30)
@@ -246,22 +311,24 @@ def level_rows(NT, off, d, x, c_ptr, c_col, c_val, lo_c, hi_c, slack, screen, A,
     return m
 
 
-@njit(cache=True, nogil=True)
-def keep_multipliers(lam, kept, m, lam_rows):
-    """lam_rows[kept[j]] = lam[j] for the m rows of the level, 0 for the others."""
-    lam_rows[:] = 0.0
-    for j in range(m):
-        lam_rows[kept[j]] = lam[j]
-
-
 @njit(cache=True, nogil=True, fastmath=FAST)
 def add_step(x, NT, off, d, z):
     """Add the level's step to x: x += N z, N' = NT[off:off + d]."""
+    nv = x.shape[0]
     for c in range(d):
         zc = z[c]
         row = NT[off + c]
-        for k in range(x.shape[0]):
+        for k in range(nv):
             x[k] += zc * row[k]
+
+
+@njit(cache=True, nogil=True)
+def finish_level(x, N, off, d, z, lam, kept, m, lam_rows):
+    """Add x += N z for the level just solved; keep its multipliers by row of C for next tick."""
+    add_step(x, N, off, d, z)
+    lam_rows[:] = 0.0
+    for j in range(m):
+        lam_rows[kept[j]] = lam[j]
 
 
 @njit(cache=True, nogil=True, fastmath=FAST)
@@ -361,53 +428,97 @@ def solve_on_active_set(H, f, A, lo, hi, d, m, lam0, tol, z, lam, L, GT, M, g, r
 
 
 @njit(cache=True, nogil=True)
-def prepare_level(R, b, above, rows, solve, tol, NT, geom, x, P4, q4, eps, ident, c_ptr, c_col,
-                  c_val, lo_c, hi_c, slack, screen, lam_rows, primal_tol, work):
-    """One call per later level: the null space below the level above, then the level's QP.
+def run_levels(k, finish, z_in, lam_in, R, b, x, lo_c, hi_c, NT, geom, slack, counts, plan,
+               plan_f, capped_level, c_ptr, c_col, c_val, screen, lam_rows, lam_zero, warm, w4,
+               v_ptr, v_col, v_val, diag4, delta4, work):
+    """Solve the later levels from level k on, as far as no DAQP call is needed.
 
-    above, rows: (start, stop) of the level above's rows and of this level's in R (rows
-    (0, 0): the last level, 1/2 x' P4 x + q4' x); geom = [off, dim, solved] of the basis rows
-    in NT, updated here; solved = 1 when the rows active last tick held give the level's
-    optimum (solve_on_active_set; z, lam in work), else DAQP is to solve it. With solve False
-    only the null space is updated. work = (Wt, v, w, H, f, RN, res, PN, g4, A, hi, lo, kept,
-    lam0, z, lam, L, G, M, g, rhs, act). Returns the level's rows m (0: nothing to solve).
+    finish: level k was just solved by DAQP (z_in, lam_in): its step is added first. Per level
+    k: the null space below the level above (its rows R N kept by level_cost, geom[4] = 1,
+    or projected here), the level's QP (level_cost, level_rows), then the rows active last
+    tick held (solve_on_active_set); a level with capped_level[k] is skipped when geom[5]
+    (every s_i at its cap, S_CAPPED). plan[k] = (rows above, own rows) as start, stop
+    (own (0, 0): the last level, eps R4 only); plan_f[k] = (ident, eps). geom = [off, dim of
+    the basis columns of N, -, m, RN kept, capped]; slack[0] grows by LEVEL_SLACK a level;
+    counts[k] = (held, skipped). Returns the level DAQP is to solve (its QP in work, its m
+    in geom[3]), or the number of levels when done (also when the null space is empty).
+    work = (Wt, v, w, H, f, res, Yt, y, N, A, hi, lo, kept, lam0, z, lam, L, G, M, g, rhs,
+    act).
     """
-    Wt, v, w, H, f, RN, res, PN, g4, A, hi, lo, kept, lam0, z, lam, L, G, M, g, rhs, act = work
-    off, d = geom[0], geom[1]
-    rank = null_space_update(R[above[0]:above[1]], NT, off, d, tol, Wt, v, w)
-    off, d = off + rank, d - rank
-    geom[0], geom[1], geom[2] = off, d, 0
-    if d == 0 or not solve:
-        return 0
-    level_cost(R, b, rows[0], rows[1], NT, off, d, x, P4, q4, eps, ident, H, f, RN, res, PN,
-               g4)
-    m = level_rows(NT, off, d, x, c_ptr, c_col, c_val, lo_c, hi_c, slack, screen, A, hi, lo,
-                   kept, lam_rows, lam0)
-    if solve_on_active_set(H, f, A, lo, hi, d, m, lam0, primal_tol, z, lam, L, G, M, g, rhs,
-                           act):
-        geom[2] = 1
-    return m
+    Wt, v, w, H, f, res, Yt, y, N, A, hi, lo, kept, lam0, z, lam, L, G, M, g, rhs, act = work
+    n_levels = plan.shape[0]
+    if finish:
+        finish_level(x, NT, geom[0], geom[1], z_in, lam_in, kept, geom[3], lam_rows[k])
+        k += 1
+    while k < n_levels:
+        a0, a1, r0, r1 = plan[k, 0], plan[k, 1], plan[k, 2], plan[k, 3]
+        off, d = geom[0], geom[1]
+        if geom[4] == 0:
+            project_rows(R, a0, a1, NT, off, d, x, b, Wt, res)
+        rank = null_space_update(Wt, a1 - a0, NT, off, d, RANK_TOL, v, w)
+        off, d = off + rank, d - rank
+        geom[0], geom[1], geom[4] = off, d, 0
+        if d == 0:
+            return n_levels
+        slack[0] += LEVEL_SLACK
+        if capped_level[k] and geom[5]:
+            counts[k, 1] += 1
+            k += 1
+            continue
+        transpose_basis(NT, off, d, N)
+        level_cost(R, b, r0, r1, NT, N, off, d, x, plan_f[k, 1], plan_f[k, 0], w4, v_ptr,
+                   v_col, v_val, diag4, delta4, H, f, Wt, res, Yt, y, w)
+        geom[4] = 1
+        m = level_rows(N, d, x, c_ptr, c_col, c_val, lo_c, hi_c, slack[0], screen, A, hi, lo,
+                       kept, lam_rows[k] if warm else lam_zero, lam0)
+        geom[3] = m
+        if not solve_on_active_set(H, f, A, lo, hi, d, m, lam0, DAQP_LEVEL_TOL, z, lam, L, G,
+                                   M, g, rhs, act):
+            return k
+        counts[k, 0] += 1
+        finish_level(x, NT, off, d, z, lam, kept, m, lam_rows[k])
+        k += 1
+    return n_levels
 
 
 @njit(cache=True, nogil=True)
-def finish_level(x, NT, geom, z, lam, kept, m, lam_rows):
-    """Add x += N z for the level just solved; keep its multipliers by row for the next tick."""
-    add_step(x, NT, geom[0], geom[1], z)
-    keep_multipliers(lam, kept, m, lam_rows)
+def start_levels(folded, folded_rows, reach_hi, reach_lo, nb, s_lo, R, b, x, lo_c, hi_c, NT,
+                 geom, slack, counts, plan, plan_f, capped_level, c_ptr, c_col, c_val, screen,
+                 lam_rows, lam_zero, warm, w4, v_ptr, v_col, v_val, diag4, delta4, work):
+    """After the task level: the rows that may bind, the basis N = I, then run_levels from 1.
 
-
-@njit(cache=True, nogil=True)
-def binding_rows(reach_hi, reach_lo, hi_c, lo_c, nb, screen):
-    """Mark in screen the rows that may bind.
-
-    Those are the bounded box rows (i < nb), and the others whose reach over the outer box
-    crosses one of their bounds.
+    screen: the bounded box rows (i < nb) and the other rows whose reach over the outer box
+    crosses one of their bounds, without folded_rows when folded (set_first_move bounded
+    u_1: they are implied by the box). geom[5]: every s_i (x[s_lo:nb]) within S_CAPPED of
+    its upper bound, so that the scaling level's minimiser nearest x is z = 0. The rows of
+    the task level in the basis N = I are R's own (geom[4] = 1).
     """
     for i in range(screen.shape[0]):
         if i < nb:
             screen[i] = lo_c[i] > -np.inf or hi_c[i] < np.inf
         else:
             screen[i] = reach_hi[i - nb] > hi_c[i] or reach_lo[i - nb] < lo_c[i]
+    if folded:
+        for i in folded_rows:
+            screen[i] = False
+    gap = -np.inf
+    for i in range(s_lo, nb):
+        gap = max(gap, hi_c[i] - x[i])
+    nv = NT.shape[0]
+    for i in range(nv):
+        for j in range(nv):
+            NT[i, j] = 0.0
+        NT[i, i] = 1.0
+    Wt = work[0]
+    a0, a1 = plan[1, 0], plan[1, 1]
+    for a in range(a1 - a0):
+        for j in range(nv):
+            Wt[a, j] = R[a0 + a, j]
+    geom[0], geom[1], geom[3], geom[4], geom[5] = 0, nv, 0, 1, gap <= S_CAPPED
+    slack[0] = 0.0
+    return run_levels(1, False, x, x, R, b, x, lo_c, hi_c, NT, geom, slack, counts, plan, plan_f,
+                      capped_level, c_ptr, c_col, c_val, screen, lam_rows, lam_zero, warm, w4,
+                      v_ptr, v_col, v_val, diag4, delta4, work)
 
 
 class NullSpaceHierarchy:
@@ -431,17 +542,30 @@ class NullSpaceHierarchy:
         csr = sp.csr_matrix(self._C)                        # kron-structured: few per row
         self._c_ptr, self._c_col, self._c_val = csr.indptr, csr.indices, csr.data
         self._rows = [(qp.level_rows[lv].start, qp.level_rows[lv].stop) for lv in self.levels]
-        r_max = max(r1 - r0 for r0, r1 in self._rows)
         G, box_lo, box_hi = self._C[nv:], d.l[:nv].copy(), d.u[:nv].copy()
         with np.errstate(invalid='ignore'):
             pos, neg = np.maximum(G, 0.0), np.minimum(G, 0.0)
             self._reach_hi = np.nan_to_num(pos @ box_hi + neg @ box_lo, nan=np.inf)
             self._reach_lo = np.nan_to_num(pos @ box_lo + neg @ box_hi, nan=-np.inf)
         self._screen = np.zeros(nc, dtype=np.bool_)
+        self._folded_rows = np.asarray(qp.folded_rows, dtype=np.intp)
         self._NT = np.zeros((nv, nv))    # rows: the basis vectors of the null spaces (x-space)
+        # the last level's rows R4 (constant; their targets b4 are not): V in CSR and the
+        # trailing diagonal rows (||[u; s - 1]||^2 of w4) as their diagonal
+        w0, w1 = self._rows[-1]
+        R4 = qp.R[w0:w1]
+        tail = R4[-nv:] if R4.shape[0] >= nv else np.zeros((0, nv))
+        if tail.shape[0] == nv and np.array_equal(tail, np.diag(np.diag(tail))):
+            V, self._diag4 = R4[:-nv], np.ascontiguousarray(np.diag(tail))
+        else:
+            V, self._diag4 = R4, np.zeros(0)
+        csr4 = sp.csr_matrix(V)
+        self._v_ptr, self._v_col, self._v_val = csr4.indptr, csr4.indices, csr4.data
+        sq = self._diag4 ** 2
+        self._delta4 = float(sq[0]) if sq.size and np.all(sq == sq[0]) else -1.0
+        self._w4 = w0
+        r_max = max(r1 - r0 for r0, r1 in self._rows[:-1])
         self._Wt = np.zeros((r_max, nv))
-        self._v = np.zeros(nv)
-        self._w = np.zeros(nv)
         self._H = np.zeros(nv * nv)
         self._f = np.zeros(nv)
         self._A = np.zeros(nc * nv)
@@ -452,57 +576,68 @@ class NullSpaceHierarchy:
         self._lam0 = np.zeros(nc)
         #: per later level: its multipliers of the last tick by row of C (DAQP's dual start)
         self._lam_rows = np.zeros((len(self.levels), nc))
-        self._RN = np.zeros((r_max, nv))
-        self._res = np.zeros(r_max)
-        self._eye = np.eye(nv)
-        # the last level 1/2 x' P4 x + q4' x (its rows are constant, its targets are not)
-        r0, r1 = self._rows[-1]
-        self._R4 = qp.R[r0:r1]
-        self._b4 = qp.b[r0:r1]
-        self._P4 = np.ascontiguousarray(self._R4.T @ self._R4)
-        self._q4 = np.zeros(nv)
-        self._PN = np.zeros((nv, nv))
-        self._g4 = np.zeros(nv)
-        # per later level k: (k, name, rows above, own rows, ident, eps); the last level is
-        # its P4 form: no rows, eps 1
-        plan = []
+        # per later level k: rows above, own rows ((0, 0): the last level, eps R4 only),
+        # (ident, eps), and whether it is the scaling level (skipped when every s_i is capped)
+        L = len(self.levels)
+        self._plan = np.zeros((L, 4), dtype=np.intp)
+        self._plan_f = np.zeros((L, 2))
+        self._capped_level = np.zeros(L, dtype=np.bool_)
         proximal = LEVEL_PROXIMAL_JERK if getattr(qp, 'r', 2) == 3 else LEVEL_PROXIMAL
-        for k in range(1, len(self.levels)):
-            above = np.array(self._rows[k - 1], dtype=np.intp)
-            if k == len(self.levels) - 1:
-                rows, (ident, eps) = np.zeros(2, dtype=np.intp), (0.0, 1.0)
+        for k in range(1, L):
+            self._plan[k, :2] = self._rows[k - 1]
+            if k == L - 1:
+                self._plan_f[k] = (0.0, 1.0)
             else:
-                rows = np.array(self._rows[k], dtype=np.intp)
-                ident, eps = proximal[self.levels[k]]
-            plan.append((k, self.levels[k], above, rows, ident, eps))
-        self._plan = tuple(plan)
-        self._geom = np.zeros(3, dtype=np.intp)
+                self._plan[k, 2:] = self._rows[k]
+                self._plan_f[k] = proximal[self.levels[k]]
+            self._capped_level[k] = self.levels[k] == 'scaling'
+        #: [off, dim of the basis columns, -, m, RN kept, capped] (run_levels)
+        self._geom = np.zeros(6, dtype=np.intp)
+        self._slack = np.zeros(1)
+        #: per level: (held, skipped) counts (run_levels)
+        self._counts = np.zeros((L, 2), dtype=np.intp)
         self._z = np.zeros(nv)
         self._lam = np.zeros(nc)
         self._lam_zero = np.zeros(nc)
         self._dual_work = (np.zeros((nv, nv)), np.zeros((nv, nv)), np.zeros(nv), np.zeros(nv),
                            np.zeros(nv), np.zeros(nv), np.zeros(nv, dtype=np.intp),
                            np.zeros(nv, dtype=np.intp))
-        self._work = (self._Wt, self._v, self._w, self._H, self._f, self._RN, self._res,
-                      self._PN, self._g4, self._A, self._hi, self._lo, self._kept, self._lam0,
-                      self._z, self._lam, np.zeros((nv, nv)), np.zeros((nv, nv)),
-                      np.zeros((nv, nv)), np.zeros(nv), np.zeros(nv), np.zeros(nv, dtype=np.intp))
+        n_y = r_max + V.shape[0] + nv          # rows of Y in level_cost
+        self._work = (self._Wt, np.zeros(nv), np.zeros(nv), self._H, self._f, np.zeros(r_max),
+                      np.zeros((nv, n_y)), np.zeros(n_y), np.zeros((nv, nv)), self._A,
+                      self._hi, self._lo, self._kept, self._lam0, self._z, self._lam,
+                      np.zeros((nv, nv)), np.zeros((nv, nv)), np.zeros((nv, nv)), np.zeros(nv),
+                      np.zeros(nv), np.zeros(nv, dtype=np.intp))
+        self._task_cost = ((1.0, self.levels[0]),)
+        self._views = {}
         #: per level: ticks on which it failed (the earlier levels' x is kept)
         self.failed = {lv: 0 for lv in self.levels}
         #: later levels start from their multipliers of the last tick (DAQP's dual_start;
         #: measured on X1 1 s: 24.8 -> 2.9 iterations a level at p = 3, 44.5 -> 4.2 at p = 5);
         #: False: cold
         self.warm_start = True
-        #: later levels whose optimum was found by holding the rows active last tick
-        #: (solve_on_active_set), without DAQP
-        self.held = 0
-        #: later levels DAQP declared infeasible that went to solve_dual
-        self.dual_solves = 0
         #: later levels solved again with DAQP's proximal iterations
         self.retries = 0
-        self._s_gap = np.zeros(qp.nv - qp.nu)
-        #: per level: ticks on which it was at its minimum already and not solved
-        self.skipped = {lv: 0 for lv in self.levels}
+        #: later levels DAQP declared infeasible that went to solve_dual
+        self.dual_solves = 0
+
+    @property
+    def held(self) -> int:
+        """Later levels whose optimum was found by holding the rows active last tick."""
+        return int(self._counts[:, 0].sum())
+
+    @property
+    def skipped(self) -> dict:
+        """Per level: ticks on which it was at its minimum already and not solved."""
+        return {lv: int(n) for lv, n in zip(self.levels, self._counts[:, 1])}
+
+    def _qp_views(self, dim: int, m: int):
+        """(H, f, A) of the level as DAQP's (dim x dim, dim, m x dim) views, made once."""
+        views = self._views.get((dim, m))
+        if views is None:
+            views = self._views[(dim, m)] = (self._H[:dim * dim].reshape(dim, dim),
+                                             self._f[:dim], self._A[:m * dim].reshape(m, dim))
+        return views
 
     def solve(self, x_out: np.ndarray, folded: bool = False) -> QPResult:
         """Solve the levels in order; x_out gets the last level's solution.
@@ -517,7 +652,7 @@ class NullSpaceHierarchy:
         """
         t0 = time.perf_counter()
         qp, d = self.qp, self.qp.data
-        qp.set_cost([(1.0, self.levels[0])])
+        qp.set_cost(self._task_cost)
         # the first back end's diagonal picks one task minimiser: the one nearest [u; s] =
         # [0; 1], so that s is not pulled down before the scaling level (eps |z|^2 there
         # keeps close to it: about s = 0, X1 at 8 s scaled to 0.969)
@@ -527,59 +662,43 @@ class NullSpaceHierarchy:
             self.failed[self.levels[0]] += 1
             return QPResult(False, f'{self.levels[0]}:{res.status}', res.iterations,
                             time.perf_counter() - t0)
-        binding_rows(self._reach_hi, self._reach_lo, d.u, d.l, self.nv, self._screen)
-        np.dot(self._b4, self._R4, out=self._q4)
-        np.negative(self._q4, out=self._q4)
-        if folded:
-            self._screen[qp.folded_rows] = False
-        # every s_i at its upper bound: no feasible z raises one, so the scaling level's
-        # minimiser nearest x (its ident |z|^2) is z = 0
-        np.subtract(d.u[qp.nu:qp.nv], x_out[qp.nu:qp.nv], out=self._s_gap)
-        s_capped = self._s_gap.max() <= S_CAPPED
-        self._NT[:] = self._eye
-        geom = self._geom
-        geom[0], geom[1] = 0, self.nv
+        geom, lam_rows, work = self._geom, self._lam_rows, self._work
+        k = start_levels(folded, self._folded_rows, self._reach_hi, self._reach_lo, self.nv,
+                         qp.nu, qp.R, qp.b, x_out, d.l, d.u, self._NT, geom, self._slack,
+                         self._counts, self._plan, self._plan_f, self._capped_level,
+                         self._c_ptr, self._c_col, self._c_val, self._screen, lam_rows,
+                         self._lam_zero, self.warm_start, self._w4, self._v_ptr, self._v_col,
+                         self._v_val, self._diag4, self._delta4, work)
         status = 'ok'
-        slack = 0.0
-        for k, name, above, rows, ident, eps in self._plan:
-            solve = not (s_capped and name == 'scaling')
-            slack += LEVEL_SLACK
-            m = prepare_level(qp.R, qp.b, above, rows, solve, RANK_TOL, self._NT, geom, x_out,
-                              self._P4, self._q4, eps, ident, self._c_ptr, self._c_col,
-                              self._c_val, d.l, d.u, slack, self._screen,
-                              self._lam_rows[k] if self.warm_start else self._lam_zero,
-                              DAQP_LEVEL['primal_tol'], self._work)
-            if geom[1] == 0:
-                break
-            if not solve:
-                self.skipped[name] += 1
-                continue
-            if geom[2]:
-                self.held += 1
-                finish_level(x_out, self._NT, geom, self._z, self._lam, self._kept, m,
-                             self._lam_rows[k])
-                continue
-            dim = int(geom[1])
+        n_levels = len(self.levels)
+        while k < n_levels:
+            dim, m = int(geom[1]), int(geom[3])
+            H, f, A = self._qp_views(dim, m)
             z, _, flag, info = self._daqp.solve(
-                self._H[:dim * dim].reshape(dim, dim), self._f[:dim],
-                self._A[:m * dim].reshape(m, dim), self._hi[:m], self._lo[:m], self._sense[:m],
+                H, f, A, self._hi[:m], self._lo[:m], self._sense[:m],
                 dual_start=self._lam0[:m], **DAQP_LEVEL)
             if flag not in (1, 2):
-                z, flag, info, slack = self._retry(dim, m, x_out, slack)
+                z, flag, info = self._retry(dim, m, x_out)
             if flag not in (1, 2) or not math.isfinite(np.add.reduce(z)):
+                name = self.levels[k]
                 self.failed[name] += 1
                 status = f'{name}:daqp:{flag}'
                 break
-            finish_level(x_out, self._NT, geom, z, info['lam'], self._kept, m,
-                         self._lam_rows[k])
+            k = run_levels(k, True, z, info['lam'], qp.R, qp.b, x_out, d.l, d.u, self._NT,
+                           geom, self._slack, self._counts, self._plan, self._plan_f,
+                           self._capped_level, self._c_ptr, self._c_col, self._c_val,
+                           self._screen, lam_rows, self._lam_zero, self.warm_start, self._w4,
+                           self._v_ptr, self._v_col, self._v_val, self._diag4, self._delta4,
+                           work)
         return QPResult(True, status, 0, time.perf_counter() - t0)
 
-    def _retry(self, dim: int, m: int, x: np.ndarray, slack: float):
+    def _retry(self, dim: int, m: int, x: np.ndarray):
         """Solve again a level DAQP declared infeasible (RETRY, then solve_dual).
 
         DAQP cold, with its proximal iterations, then the Goldfarb-Idnani method
         (core/dual_qp.py) on the same rows, then DAQP with wider bounds. Returns
-        (z, flag, info, slack): the wider bounds stay for the levels below.
+        (z, flag, info): the wider bounds stay for the levels below (the slack), the
+        level's rows (m) are kept in geom for its multipliers.
         """
         d = self.qp.data
         z, flag, info = None, 0, None
@@ -591,18 +710,18 @@ class NullSpaceHierarchy:
                 if flag == 1:
                     break
             if attempt >= relax:
-                slack += DEGENERATE_SLACK[attempt - relax]
-                m = level_rows(self._NT, self._geom[0], dim, x, self._c_ptr, self._c_col,
-                               self._c_val, d.l, d.u, slack, self._screen,
-                               self._A, self._hi, self._lo, self._kept, self._lam_zero,
-                               self._lam0)
+                self._slack[0] += DEGENERATE_SLACK[attempt - relax]
+                m = level_rows(self._work[8], dim, x, self._c_ptr, self._c_col, self._c_val,
+                               d.l, d.u, self._slack[0], self._screen, self._A, self._hi,
+                               self._lo, self._kept, self._lam_zero, self._lam0)
+                self._geom[3] = m
+            H, f, A = self._qp_views(dim, m)
             z, _, flag, info = self._daqp.solve(
-                self._H[:dim * dim].reshape(dim, dim), self._f[:dim],
-                self._A[:m * dim].reshape(m, dim), self._hi[:m], self._lo[:m], self._sense[:m],
+                H, f, A, self._hi[:m], self._lo[:m], self._sense[:m],
                 **DAQP_LEVEL, **RETRY[attempt])
             if flag in (1, 2):
                 break
-        return z, flag, info, slack
+        return z, flag, info
 
     def _solve_dual(self, dim: int, m: int):
         """Solve the level by solve_dual; (z, 1, {'lam': DAQP's multipliers}) when optimal."""
