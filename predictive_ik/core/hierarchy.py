@@ -609,6 +609,7 @@ class NullSpaceHierarchy:
                       np.zeros((nv, nv)), np.zeros((nv, nv)), np.zeros((nv, nv)), np.zeros(nv),
                       np.zeros(nv), np.zeros(nv, dtype=np.intp))
         self._task_cost = ((1.0, self.levels[0]),)
+        self._q_s = d.q[qp.nu:nv]
         self._views = {}
         #: per level: ticks on which it failed (the earlier levels' x is kept)
         self.failed = {lv: 0 for lv in self.levels}
@@ -656,7 +657,7 @@ class NullSpaceHierarchy:
         # the first back end's diagonal picks one task minimiser: the one nearest [u; s] =
         # [0; 1], so that s is not pulled down before the scaling level (eps |z|^2 there
         # keeps close to it: about s = 0, X1 at 8 s scaled to 0.969)
-        d.q[qp.nu:qp.nv] -= getattr(self.first, 'regularisation', 0.0)
+        self._q_s -= getattr(self.first, 'regularisation', 0.0)
         res = self.first.solve(x_out)
         if not res.ok:
             self.failed[self.levels[0]] += 1

@@ -181,7 +181,9 @@ class DaqpBackend:
         self._lam_full = np.zeros(nc)
         self._Ag = np.array(data.A[nb:])
         self._H = np.empty((nv, nv))
-        self._H_diag = self._H.reshape(-1)[::nv + 1]
+        #: per row count n: DAQP's views of the rows and the warm start (made once)
+        self._views = {}
+        self._cold = {}
         #: added to P's diagonal: 0 for a definite P, > 0 for the singular levels of (20)
         self.regularisation = 0.0
         self._warm = False
@@ -203,30 +205,24 @@ class DaqpBackend:
         """
         t0 = time.perf_counter()
         d, nb = self.data, self._nb
-        self._H[:] = d.P                              # P is kept symmetric by its owner
-        if self.regularisation > 0.0:
-            self._H_diag += self.regularisation
-        reduce_problem(d.A, d.u, d.l, self._reach_hi, self._reach_lo, nb, self._ns, self._sel,
-                       self._sel_new, self._n, update_a, self._Ag, self._bu, self._bl,
-                       self._sense, self._lam, self._lam_full)
-        n = int(self._n[0])
-        warm = {'dual_start': self._lam[:n]} if self._warm else {}
-        x, _, flag, info = self._daqp.solve(self._H, d.q, self._Ag[:n - nb], self._bu[:n],
-                                            self._bl[:n], self._sense[:n], **self._settings,
-                                            **warm)
+        n = reduce_problem(d.P, self.regularisation, self._H, d.A, d.u, d.l, self._reach_hi,
+                           self._reach_lo, nb, self._ns, self._sel, self._sel_new, self._n,
+                           update_a, self._Ag, self._bu, self._bl, self._sense, self._lam,
+                           self._lam_full)
+        views = self._views.get(n)
+        if views is None:
+            views = self._views[n] = (self._Ag[:n - nb], self._bu[:n], self._bl[:n],
+                                      self._sense[:n], {'dual_start': self._lam[:n]})
+        Ag, bu, bl, sense, warm = views
+        x, _, flag, info = self._daqp.solve(self._H, d.q, Ag, bu, bl, sense, **self._settings,
+                                            **(warm if self._warm else self._cold))
         self.rows_used = n - nb
-        ok = flag in self._OK and math.isfinite(np.add.reduce(x))
-        lam = info.get('lam') if ok and isinstance(info, dict) else None
-        if ok:
-            x_out[:] = x
-        self._warm = lam is not None
-        if self._warm:
-            self._lam[:n] = lam
-        iters = int(info.get('iterations', 0)) if isinstance(info, dict) else 0
+        ok = flag in self._OK and accept_solution(x, info['lam'], x_out, self._lam)
+        self._warm = ok
         status = self._status.get(flag)
         if status is None:
             status = self._status[flag] = f'daqp:{flag}'
-        return QPResult(bool(ok), status, iters, time.perf_counter() - t0)
+        return QPResult(ok, status, info['iterations'], time.perf_counter() - t0)
 
 
 #: DAQP's iteration cap and primal feasibility tolerance [SI of the rows].
@@ -239,15 +235,35 @@ DAQP_EQUALITY = 5
 
 
 @njit(cache=True, nogil=True)
-def reduce_problem(A, u, lo, reach_hi, reach_lo, nb, ns, sel, sel_new, n_sel, update_a, Ag, bu,
-                   bl, sense, lam, lam_full):
+def accept_solution(x, lam, x_out, lam_keep):
+    """Copy DAQP's x and multipliers into x_out, lam_keep if x is finite; return whether."""
+    acc = 0.0
+    for i in range(x.shape[0]):
+        acc += x[i]
+    if not math.isfinite(acc):
+        return False
+    for i in range(x.shape[0]):
+        x_out[i] = x[i]
+    for i in range(lam.shape[0]):
+        lam_keep[i] = lam[i]
+    return True
+
+
+@njit(cache=True, nogil=True)
+def reduce_problem(P, reg, H, A, u, lo, reach_hi, reach_lo, nb, ns, sel, sel_new, n_sel,
+                   update_a, Ag, bu, bl, sense, lam, lam_full):
     """Write the tick's reduced problem for DAQP and keep the multipliers with their rows.
 
-    The problem is the box, the static rows that can bind and the bounded dynamic rows, of
-    A x in [lo, u]. A static row i in [nb, ns) is kept when reach_hi[i - nb] > u[i] or
-    reach_lo[i - nb] < lo[i]; a dynamic row (i >= ns) when one of its bounds is finite.
-    n_sel[0] holds the count.
+    H = P + reg I (P is kept symmetric by its owner). The problem is the box, the static rows
+    that can bind and the bounded dynamic rows, of A x in [lo, u]. A static row i in [nb, ns)
+    is kept when reach_hi[i - nb] > u[i] or reach_lo[i - nb] < lo[i]; a dynamic row (i >= ns)
+    when one of its bounds is finite. Returns the count (also in n_sel[0]).
     """
+    nv = P.shape[0]
+    for i in range(nv):
+        for j in range(nv):
+            H[i, j] = P[i, j]
+        H[i, i] += reg
     nc = u.shape[0]
     n = 0
     for i in range(nb):
@@ -286,6 +302,7 @@ def reduce_problem(A, u, lo, reach_hi, reach_lo, nb, ns, sel, sel_new, n_sel, up
             row = sel[k]
             for j in range(A.shape[1]):
                 Ag[k - nb, j] = A[row, j]
+    return n
 
 
 def make_backend(data: QPData, settings: SolverConfig):
