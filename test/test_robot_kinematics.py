@@ -199,3 +199,17 @@ def test_evaluate_poses_only_before_jacobians_from(kin):
             np.testing.assert_allclose(kin.Je[i], kin.elbow_jacobian(q), atol=1e-14)
     np.testing.assert_array_equal(kin.J[0], J_old)      # row 0: pose only
     np.testing.assert_array_equal(kin.Je[0], Je_old)
+
+
+def test_compiled_chain_equals_pinocchios_path():
+    """The compiled chain of evaluate (revolute joints) and its pinocchio path agree."""
+    fast, slow = default_kinematics(CONFIG), default_kinematics(CONFIG)
+    assert fast._chain is not None
+    slow._chain = None
+    Q = _random_q(9, fast.max_batch)
+    for jac_from, poses in ((0, None), (1, 1), (0, 1)):
+        for kin in (fast, slow):
+            kin.evaluate(Q, jacobians_from=jac_from, poses_until=poses)
+        for a, b in zip((fast.x, fast.R, fast.J, fast.xe, fast.Je),
+                        (slow.x, slow.R, slow.J, slow.xe, slow.Je)):
+            np.testing.assert_allclose(a, b, atol=1e-14)

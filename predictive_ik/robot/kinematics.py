@@ -3,11 +3,15 @@
 The hot path is :meth:`Kinematics.evaluate`: for up to ``max_batch`` configurations (the
 prediction instants of the horizon) it writes the task-frame position x(q) [m], rotation R(q),
 Jacobian J(q) = [dx/dq; omega/qd] (LOCAL_WORLD_ALIGNED, 6 x n) and the secondary (elbow) frame
-position and linear Jacobian into buffers allocated once in the constructor.
+position and linear Jacobian into buffers allocated once in the constructor. For a tree of
+revolute joints about x, y or z (the robots here) it is one compiled call (chain_kinematics,
+the same products as pinocchio's, agreeing to 1e-14); other models go through pinocchio.
 """
+import math
 from pathlib import Path
 from typing import Optional, Sequence, Tuple
 
+from numba import njit
 import numpy as np
 import pinocchio as pin
 
@@ -16,6 +20,91 @@ from predictive_ik.errors import ConfigError, InputError
 
 #: Frame Jacobians are expressed at the frame origin with world-aligned axes.
 REFERENCE_FRAME = pin.LOCAL_WORLD_ALIGNED
+#: Revolute joints that evaluate computes itself (chain_kinematics), by the axis of their
+#: motion (0, 1, 2: x, y, z); a model with other joints is evaluated by pinocchio.
+REVOLUTE_AXES = {'JointModelRX': 0, 'JointModelRY': 1, 'JointModelRZ': 2}
+
+
+@njit(cache=True, nogil=True)
+def _rotate_about(R, axis, c, s, out):
+    """Write out = R Rot_axis(q), c = cos q, s = sin q (axis x, y or z: exact zeros)."""
+    i, j = (axis + 1) % 3, (axis + 2) % 3
+    for r in range(3):
+        out[r, axis] = R[r, axis]
+        out[r, i] = R[r, i] * c + R[r, j] * s
+        out[r, j] = R[r, j] * c - R[r, i] * s
+
+
+@njit(cache=True, nogil=True)
+def chain_kinematics(Q, k, jac_from, poses, parent, axis, iq, place_R, place_p, frame_joint,
+                     frame_R, frame_p, support, oR, op, tmp, x, R, J, xe, Je):
+    """Poses and LOCAL_WORLD_ALIGNED Jacobians of two frames for the rows of Q (revolute tree).
+
+    Joint j (1.., parent[j] < j, 0 = the world) turns by q[iq[j]] about its axis axis[j]
+    (0, 1, 2) after its placement (place_R, place_p) in its parent: oM_j = oM_parent
+    place_j Rot(q), as pinocchio's forward kinematics. Frame f (0: task, 1: secondary;
+    frame_joint[1] < 0: none) sits at (frame_R[f], frame_p[f]) in joint frame_joint[f]. Its
+    Jacobian column of a joint j that supports it (support[f, j]) is [w x (p_f - p_j); w],
+    w = oR_j e_axis; the other columns are 0. Rows i < poses or i < jac_from get x, R (xe),
+    rows i >= jac_from get J (Je), as Kinematics.evaluate. Work: oR (joints x 3 x 3), op
+    (joints x 3), tmp (3 x 3).
+    """
+    nj = parent.shape[0]
+    for row in range(k):
+        q = Q[row]
+        for j in range(1, nj):
+            a = parent[j]
+            t = q[iq[j]]
+            _rotate_about(place_R[j], axis[j], math.cos(t), math.sin(t), tmp)
+            for r in range(3):
+                acc = op[a, r]
+                for c in range(3):
+                    acc += oR[a, r, c] * place_p[j, c]
+                op[j, r] = acc
+                for c in range(3):
+                    oR[j, r, c] = (oR[a, r, 0] * tmp[0, c] + oR[a, r, 1] * tmp[1, c]
+                                   + oR[a, r, 2] * tmp[2, c])
+        for f in range(2):
+            fj = frame_joint[f]
+            if fj < 0:
+                continue
+            pf = tmp[0]
+            for r in range(3):
+                acc = op[fj, r]
+                for c in range(3):
+                    acc += oR[fj, r, c] * frame_p[f, c]
+                pf[r] = acc
+            if row < poses or row < jac_from:
+                if f == 0:
+                    for r in range(3):
+                        x[row, r] = pf[r]
+                        for c in range(3):
+                            R[row, r, c] = (oR[fj, r, 0] * frame_R[f, 0, c]
+                                            + oR[fj, r, 1] * frame_R[f, 1, c]
+                                            + oR[fj, r, 2] * frame_R[f, 2, c])
+                else:
+                    for r in range(3):
+                        xe[row, r] = pf[r]
+            if row < jac_from:
+                continue
+            out = J[row] if f == 0 else Je[row]
+            rows = out.shape[0]
+            for r in range(rows):
+                for c in range(out.shape[1]):
+                    out[r, c] = 0.0
+            for j in range(1, nj):
+                if not support[f, j]:
+                    continue
+                col = iq[j]
+                w0, w1, w2 = oR[j, 0, axis[j]], oR[j, 1, axis[j]], oR[j, 2, axis[j]]
+                d0, d1, d2 = pf[0] - op[j, 0], pf[1] - op[j, 1], pf[2] - op[j, 2]
+                out[0, col] = w1 * d2 - w2 * d1
+                out[1, col] = w2 * d0 - w0 * d2
+                out[2, col] = w0 * d1 - w1 * d0
+                if rows >= 6:
+                    out[3, col] = w0
+                    out[4, col] = w1
+                    out[5, col] = w2
 
 
 class Kinematics:
@@ -79,6 +168,43 @@ class Kinematics:
         self._p = self.data.oMf[self._fid].translation
         self._rot = self.data.oMf[self._fid].rotation
         self._pe = None if self._fid_e is None else self.data.oMf[self._fid_e].translation
+        self._chain = self._chain_data()
+
+    def _chain_data(self):
+        """Arguments of chain_kinematics for this model, or None (a joint it does not know).
+
+        Measured (X1, p = 5): pinocchio's calls for the 6 configurations of a tick took 29 us,
+        mostly the Python bindings' per-call cost.
+        """
+        model = self.model
+        nj = model.njoints
+        axis = np.zeros(nj, dtype=np.intp)
+        for j in range(1, nj):
+            kind = REVOLUTE_AXES.get(model.joints[j].shortname())
+            if kind is None:
+                return None
+            axis[j] = kind
+        parent = np.array([model.parents[j] for j in range(nj)], dtype=np.intp)
+        iq = np.array([model.joints[j].idx_q if j else 0 for j in range(nj)], dtype=np.intp)
+        iq[1:] = np.argsort(self._to_pin)[iq[1:]]       # the column of q in joint_names order
+        place_R = np.array([model.jointPlacements[j].rotation for j in range(nj)])
+        place_p = np.array([model.jointPlacements[j].translation for j in range(nj)])
+        fids = [self._fid, self._fid_e]
+        frame_joint = np.full(2, -1, dtype=np.intp)
+        frame_R, frame_p = np.zeros((2, 3, 3)), np.zeros((2, 3))
+        support = np.zeros((2, nj), dtype=np.bool_)
+        for f, fid in enumerate(fids):
+            if fid is None:
+                continue
+            frame = model.frames[fid]
+            frame_joint[f] = frame.parentJoint
+            frame_R[f], frame_p[f] = frame.placement.rotation, frame.placement.translation
+            support[f, list(model.supports[frame.parentJoint])] = True
+        support[:, 0] = False
+        oR = np.zeros((nj, 3, 3))
+        oR[0] = np.eye(3)
+        return (parent, axis, iq, place_R, place_p, frame_joint, frame_R, frame_p, support,
+                oR, np.zeros((nj, 3)), np.zeros((3, 3)))
 
     def _frame_id(self, name: str) -> int:
         if not self.model.existFrame(name):
@@ -107,14 +233,18 @@ class Kinematics:
             k, the number of rows written.
 
         Note:
-            No buffer is allocated here except the 6 x n array that each pinocchio 4.1
-            ``getFrameJacobian`` call returns (its Python binding has no ``out=`` form); it is
-            copied into ``J`` / ``Je`` at once.
+            No buffer is allocated here (chain_kinematics). On pinocchio's path, each 4.1
+            ``getFrameJacobian`` call returns a 6 x n array (its Python binding has no
+            ``out=`` form); it is copied into ``J`` / ``Je`` at once.
         """
         k = Q.shape[0]
         if Q.ndim != 2 or Q.shape[1] != self.n or not 1 <= k <= self.max_batch:
             raise InputError(f'Q must have shape (k <= {self.max_batch}, {self.n}), '
                              f'got {Q.shape}')
+        if self._chain is not None:
+            chain_kinematics(Q, k, jacobians_from, k if poses_until is None else poses_until,
+                             *self._chain, self.x, self.R, self.J, self.xe, self.Je)
+            return k
         if self._identity:
             self._q[:k] = Q
         else:
