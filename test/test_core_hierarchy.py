@@ -7,8 +7,8 @@ from scipy.optimize import lsq_linear
 
 from predictive_ik import load_config
 from predictive_ik.core import make_controller, run_closed_loop
-from predictive_ik.core.hierarchy import (LEVEL_SLACK, null_space_update, project_rows,
-                                          RANK_TOL, solve_on_active_set)
+from predictive_ik.core.hierarchy import (LEVEL_SLACK, null_space_of_rows, null_space_update,
+                                          project_rows, RANK_TOL, solve_on_active_set)
 from predictive_ik.paths import distance_to_path, path_x1, Trajectory
 from predictive_ik.robot.kinematics import default_kinematics
 from predictive_ik.robot.static_ik import static_ik
@@ -56,6 +56,22 @@ def test_null_space_update_against_svd():
         np.testing.assert_allclose(np.vstack([R, R2]) @ basis2, 0.0, atol=1e-12)
         np.testing.assert_allclose(basis2.T @ basis2, np.eye(nv - rank - 3), atol=1e-12)
         assert np.linalg.matrix_rank(np.vstack([R, R2, basis2.T])) == nv
+
+
+def test_null_space_of_rows_is_the_reflected_identity():
+    """The compact WY form from N = I gives null_space_update's basis (full, deficient rank)."""
+    rng = np.random.default_rng(4)
+    nv = 14
+    for R in (rng.normal(size=(5, nv)), np.vstack([rng.normal(size=(2, nv))] * 3)):
+        r = R.shape[0]
+        NT, Wt, v, w = np.eye(nv), np.zeros((r, nv)), np.zeros(nv), np.zeros(nv)
+        Wt[:] = R
+        rank = null_space_update(Wt, r, NT, 0, nv, RANK_TOL, v, w)
+        NT2 = np.full((nv, nv), np.nan)
+        work = [np.zeros((nv, nv)) for _ in range(4)]
+        rank2 = null_space_of_rows(R, 0, r, NT2, RANK_TOL, *work, np.zeros(nv))
+        assert rank2 == rank == np.linalg.matrix_rank(R)
+        np.testing.assert_allclose(NT2[rank:], NT[rank:], atol=1e-13)
 
 
 def test_active_set_solve_against_daqp():

@@ -178,6 +178,90 @@ def null_space_update(Wt, r, NT, off, d, tol, v, w):
 
 
 @njit(cache=True, nogil=True, fastmath=FAST)
+def null_space_of_rows(R, r0, r1, NT, tol, W, Vt, T, Yt, w):
+    """Write the rows NT[k:] as an orthonormal basis of {x : R[r0:r1] x = 0}; returns k.
+
+    null_space_update from N = I (k = rank of the rows), in the compact WY form of its
+    reflectors (Schreiber and Van Loan 1989): Householder QR of W = R[r0:r1]' (kept as rows,
+    W) with the reflector vectors as the rows of Vt (zero before their position), then
+    Q = H_1 .. H_k = I - V T V' with T upper triangular, T_ii = 2 / v_i'v_i,
+    T[:i, i] = -T_ii T[:i, :i] V[:, :i]' v_i, and row c >= k of NT = column c of Q =
+    e_c - sum_j Vt[j, c] (V T)[:, j] (Yt = (V T)'). The same basis as applying the
+    reflectors one by one, in long contiguous sums. W, Vt, Yt (>= rows x nv), T (>= rows x
+    rows), w (>= rows) are work.
+    """
+    r = r1 - r0
+    nv = NT.shape[1]
+    scale = 0.0
+    for a in range(r):
+        src, dst = R[r0 + a], W[a]
+        for i in range(nv):
+            dst[i] = src[i]
+            scale = max(scale, abs(src[i]))
+    rank = 0
+    for j in range(r):
+        if rank >= nv:
+            break
+        row = W[j]
+        norm2 = 0.0
+        for i in range(rank, nv):
+            norm2 += row[i] ** 2
+        norm = math.sqrt(norm2)
+        if norm <= tol * scale or norm == 0.0:
+            continue
+        alpha = -norm if row[rank] > 0.0 else norm
+        v = Vt[rank]
+        for i in range(rank):
+            v[i] = 0.0
+        for i in range(rank, nv):
+            v[i] = row[i]
+        v[rank] -= alpha
+        vv = 0.0
+        for i in range(rank, nv):
+            vv += v[i] * v[i]
+        beta = 2.0 / vv
+        for jj in range(j + 1, r):
+            other = W[jj]
+            dot = 0.0
+            for i in range(rank, nv):
+                dot += v[i] * other[i]
+            g = beta * dot
+            for i in range(rank, nv):
+                other[i] -= g * v[i]
+        T[rank, rank] = beta
+        rank += 1
+    for i in range(rank):               # T[:i, i] = -beta_i T[:i, :i] (V[:, :i]' v_i)
+        vi = Vt[i]
+        for k in range(i):
+            w[k] = _dot(Vt[k], vi, nv)
+        for k in range(i):
+            acc = 0.0
+            for q in range(k, i):
+                acc += T[k, q] * w[q]
+            T[k, i] = -T[i, i] * acc
+    for j in range(rank):               # Yt = T' Vt
+        y = Yt[j]
+        for i in range(nv):
+            y[i] = 0.0
+        for k in range(j + 1):
+            t = T[k, j]
+            vk = Vt[k]
+            for i in range(nv):
+                y[i] += t * vk[i]
+    for c in range(rank, nv):           # NT[c] = e_c - sum_j Vt[j, c] Yt[j]
+        out = NT[c]
+        for i in range(nv):
+            out[i] = 0.0
+        out[c] = 1.0
+        for j in range(rank):
+            t = Vt[j, c]
+            y = Yt[j]
+            for i in range(nv):
+                out[i] -= t * y[i]
+    return rank
+
+
+@njit(cache=True, nogil=True, fastmath=FAST)
 def level_cost(R, b, r0, r1, NT, N, off, d, x, eps, ident, w4, v_ptr, v_col, v_val, diag4,
                delta4, H, f, RN, res, Yt, y, g4):
     """H (d x d, flat) and f of level [r0, r1) of R over x + N z (N' = NT[off:off + d]).
@@ -435,15 +519,15 @@ def run_levels(k, finish, z_in, lam_in, R, b, x, lo_c, hi_c, NT, geom, slack, co
 
     finish: level k was just solved by DAQP (z_in, lam_in): its step is added first. Per level
     k: the null space below the level above (its rows R N kept by level_cost, geom[4] = 1,
-    or projected here), the level's QP (level_cost, level_rows), then the rows active last
-    tick held (solve_on_active_set); a level with capped_level[k] is skipped when geom[5]
-    (every s_i at its cap, S_CAPPED). plan[k] = (rows above, own rows) as start, stop
-    (own (0, 0): the last level, eps R4 only); plan_f[k] = (ident, eps). geom = [off, dim of
-    the basis columns of N, -, m, RN kept, capped]; slack[0] grows by LEVEL_SLACK a level;
-    counts[k] = (held, skipped). Returns the level DAQP is to solve (its QP in work, its m
-    in geom[3]), or the number of levels when done (also when the null space is empty).
-    work = (Wt, v, w, H, f, res, Yt, y, N, A, hi, lo, kept, lam0, z, lam, L, G, M, g, rhs,
-    act).
+    or projected here; geom[4] = 2: made by start_levels), the level's QP (level_cost,
+    level_rows), then the rows active last tick held (solve_on_active_set); a level with
+    capped_level[k] is skipped when geom[5] (every s_i at its cap, S_CAPPED). plan[k] =
+    (rows above, own rows) as start, stop (own (0, 0): the last level, eps R4 only);
+    plan_f[k] = (ident, eps). geom = [off, dim of the basis rows of NT, -, m, RN kept,
+    capped]; slack[0] grows by LEVEL_SLACK a level; counts[k] = (held, skipped). Returns
+    the level DAQP is to solve (its QP in work, its m in geom[3]), or the number of levels
+    when done (also when the null space is empty). work = (Wt, v, w, H, f, res, Yt, y, N, A,
+    hi, lo, kept, lam0, z, lam, L, G, M, g, rhs, act).
     """
     Wt, v, w, H, f, res, Yt, y, N, A, hi, lo, kept, lam0, z, lam, L, G, M, g, rhs, act = work
     n_levels = plan.shape[0]
@@ -453,11 +537,13 @@ def run_levels(k, finish, z_in, lam_in, R, b, x, lo_c, hi_c, NT, geom, slack, co
     while k < n_levels:
         a0, a1, r0, r1 = plan[k, 0], plan[k, 1], plan[k, 2], plan[k, 3]
         off, d = geom[0], geom[1]
-        if geom[4] == 0:
-            project_rows(R, a0, a1, NT, off, d, x, b, Wt, res)
-        rank = null_space_update(Wt, a1 - a0, NT, off, d, RANK_TOL, v, w)
-        off, d = off + rank, d - rank
-        geom[0], geom[1], geom[4] = off, d, 0
+        if geom[4] != 2:                # 2: the null space is there (start_levels)
+            if geom[4] == 0:
+                project_rows(R, a0, a1, NT, off, d, x, b, Wt, res)
+            rank = null_space_update(Wt, a1 - a0, NT, off, d, RANK_TOL, v, w)
+            off, d = off + rank, d - rank
+            geom[0], geom[1] = off, d
+        geom[4] = 0
         if d == 0:
             return n_levels
         slack[0] += LEVEL_SLACK
@@ -485,13 +571,13 @@ def run_levels(k, finish, z_in, lam_in, R, b, x, lo_c, hi_c, NT, geom, slack, co
 def start_levels(folded, folded_rows, reach_hi, reach_lo, nb, s_lo, R, b, x, lo_c, hi_c, NT,
                  geom, slack, counts, plan, plan_f, capped_level, c_ptr, c_col, c_val, screen,
                  lam_rows, lam_zero, warm, w4, v_ptr, v_col, v_val, diag4, delta4, work):
-    """After the task level: the rows that may bind, the basis N = I, then run_levels from 1.
+    """After the task level: the rows that may bind, the task's null space, then run_levels.
 
     screen: the bounded box rows (i < nb) and the other rows whose reach over the outer box
     crosses one of their bounds, without folded_rows when folded (set_first_move bounded
     u_1: they are implied by the box). geom[5]: every s_i (x[s_lo:nb]) within S_CAPPED of
-    its upper bound, so that the scaling level's minimiser nearest x is z = 0. The rows of
-    the task level in the basis N = I are R's own (geom[4] = 1).
+    its upper bound, so that the scaling level's minimiser nearest x is z = 0. The null space
+    of the task level's rows from N = I: null_space_of_rows (geom[4] = 2).
     """
     for i in range(screen.shape[0]):
         if i < nb:
@@ -505,16 +591,9 @@ def start_levels(folded, folded_rows, reach_hi, reach_lo, nb, s_lo, R, b, x, lo_
     for i in range(s_lo, nb):
         gap = max(gap, hi_c[i] - x[i])
     nv = NT.shape[0]
-    for i in range(nv):
-        for j in range(nv):
-            NT[i, j] = 0.0
-        NT[i, i] = 1.0
-    Wt = work[0]
-    a0, a1 = plan[1, 0], plan[1, 1]
-    for a in range(a1 - a0):
-        for j in range(nv):
-            Wt[a, j] = R[a0 + a, j]
-    geom[0], geom[1], geom[3], geom[4], geom[5] = 0, nv, 0, 1, gap <= S_CAPPED
+    rank = null_space_of_rows(R, plan[1, 0], plan[1, 1], NT, RANK_TOL, work[0], work[17],
+                              work[18], work[16], work[1])
+    geom[0], geom[1], geom[3], geom[4], geom[5] = rank, nv - rank, 0, 2, gap <= S_CAPPED
     slack[0] = 0.0
     return run_levels(1, False, x, x, R, b, x, lo_c, hi_c, NT, geom, slack, counts, plan, plan_f,
                       capped_level, c_ptr, c_col, c_val, screen, lam_rows, lam_zero, warm, w4,
