@@ -106,6 +106,36 @@ def _dot(a, b, n):
 
 
 @njit(cache=True, nogil=True, fastmath=FAST)
+def task_cost(R, b, r0, r1, s0, reg, P, q, Rt):
+    """Write the task level's cost for the first back end: P = R1' R1, q = -R1' b1 - reg [0; 1].
+
+    R1 = R[r0:r1] (qp.set_cost of the task level alone: its rows weigh 1, the others 0),
+    with -reg on q[s0:] (the s entries): the back end's diagonal reg then picks the task
+    minimiser nearest [u; s] = [0; 1]. Sums of contiguous columns of Rt = R1' (>= nv x rows,
+    work).
+    """
+    nv = P.shape[0]
+    nr = r1 - r0
+    for a in range(nr):
+        row = R[r0 + a]
+        for i in range(nv):
+            Rt[i, a] = row[i]
+    for i in range(nv):
+        ri = Rt[i]
+        acc = 0.0
+        for a in range(nr):
+            acc -= ri[a] * b[r0 + a]
+        q[i] = acc - reg if i >= s0 else acc
+        for j in range(i, nv):
+            rj = Rt[j]
+            acc = 0.0
+            for a in range(nr):
+                acc += ri[a] * rj[a]
+            P[i, j] = acc
+            P[j, i] = acc
+
+
+@njit(cache=True, nogil=True, fastmath=FAST)
 def project_rows(R, r0, r1, NT, off, d, x, b, RN, res):
     """RN[a, :d] = R[r0 + a] N and res[a] = R[r0 + a] x - b[r0 + a] for the rows [r0, r1).
 
@@ -607,7 +637,7 @@ class NullSpaceHierarchy:
         qp: the PredictiveQP (no lock rows); its R, b hold the levels' residuals.
         levels: level names in priority order, e.g. ('task', 'scaling', 'secondary',
             'smoothing'); the last one must be definite.
-        first: the back end of level 1 (cost set by ``qp.set_cost``).
+        first: the back end of level 1 (its cost written by task_cost).
     """
 
     def __init__(self, qp, levels, first):
@@ -645,6 +675,7 @@ class NullSpaceHierarchy:
         self._w4 = w0
         r_max = max(r1 - r0 for r0, r1 in self._rows[:-1])
         self._Wt = np.zeros((r_max, nv))
+        self._Rt = np.zeros((nv, self._rows[0][1] - self._rows[0][0]))
         self._H = np.zeros(nv * nv)
         self._f = np.zeros(nv)
         self._A = np.zeros(nc * nv)
@@ -687,8 +718,6 @@ class NullSpaceHierarchy:
                       self._hi, self._lo, self._kept, self._lam0, self._z, self._lam,
                       np.zeros((nv, nv)), np.zeros((nv, nv)), np.zeros((nv, nv)), np.zeros(nv),
                       np.zeros(nv), np.zeros(nv, dtype=np.intp))
-        self._task_cost = ((1.0, self.levels[0]),)
-        self._q_s = d.q[qp.nu:nv]
         self._views = {}
         #: per level: ticks on which it failed (the earlier levels' x is kept)
         self.failed = {lv: 0 for lv in self.levels}
@@ -732,11 +761,11 @@ class NullSpaceHierarchy:
         """
         t0 = time.perf_counter()
         qp, d = self.qp, self.qp.data
-        qp.set_cost(self._task_cost)
         # the first back end's diagonal picks one task minimiser: the one nearest [u; s] =
         # [0; 1], so that s is not pulled down before the scaling level (eps |z|^2 there
         # keeps close to it: about s = 0, X1 at 8 s scaled to 0.969)
-        self._q_s -= getattr(self.first, 'regularisation', 0.0)
+        task_cost(qp.R, qp.b, self._rows[0][0], self._rows[0][1], qp.nu,
+                  getattr(self.first, 'regularisation', 0.0), d.P, d.q, self._Rt)
         res = self.first.solve(x_out)
         if not res.ok:
             self.failed[self.levels[0]] += 1
