@@ -729,6 +729,7 @@ class NullSpaceHierarchy:
         self.retries = 0
         #: later levels DAQP declared infeasible that went to solve_dual
         self.dual_solves = 0
+        self._make_tail()
 
     @property
     def held(self) -> int:
@@ -741,11 +742,13 @@ class NullSpaceHierarchy:
         return {lv: int(n) for lv, n in zip(self.levels, self._counts[:, 1])}
 
     def _qp_views(self, dim: int, m: int):
-        """(H, f, A) of the level as DAQP's (dim x dim, dim, m x dim) views, made once."""
+        """(H, f, A, hi, lo, sense, lam0) of the level as DAQP's views, made once."""
         views = self._views.get((dim, m))
         if views is None:
-            views = self._views[(dim, m)] = (self._H[:dim * dim].reshape(dim, dim),
-                                             self._f[:dim], self._A[:m * dim].reshape(m, dim))
+            views = self._views[(dim, m)] = (
+                self._H[:dim * dim].reshape(dim, dim), self._f[:dim],
+                self._A[:m * dim].reshape(m, dim), self._hi[:m], self._lo[:m], self._sense[:m],
+                self._lam0[:m])
         return views
 
     def solve(self, x_out: np.ndarray, folded: bool = False) -> QPResult:
@@ -771,21 +774,17 @@ class NullSpaceHierarchy:
             self.failed[self.levels[0]] += 1
             return QPResult(False, f'{self.levels[0]}:{res.status}', res.iterations,
                             time.perf_counter() - t0)
-        geom, lam_rows, work = self._geom, self._lam_rows, self._work
+        geom = self._geom
+        tail = self._tail if self.warm_start == self._tail[13] else self._make_tail()
         k = start_levels(folded, self._folded_rows, self._reach_hi, self._reach_lo, self.nv,
-                         qp.nu, qp.R, qp.b, x_out, d.l, d.u, self._NT, geom, self._slack,
-                         self._counts, self._plan, self._plan_f, self._capped_level,
-                         self._c_ptr, self._c_col, self._c_val, self._screen, lam_rows,
-                         self._lam_zero, self.warm_start, self._w4, self._v_ptr, self._v_col,
-                         self._v_val, self._diag4, self._delta4, work)
+                         qp.nu, qp.R, qp.b, x_out, d.l, d.u, *tail)
         status = 'ok'
         n_levels = len(self.levels)
         while k < n_levels:
             dim, m = int(geom[1]), int(geom[3])
-            H, f, A = self._qp_views(dim, m)
-            z, _, flag, info = self._daqp.solve(
-                H, f, A, self._hi[:m], self._lo[:m], self._sense[:m],
-                dual_start=self._lam0[:m], **DAQP_LEVEL)
+            H, f, A, hi, lo, sense, lam0 = self._qp_views(dim, m)
+            z, _, flag, info = self._daqp.solve(H, f, A, hi, lo, sense, dual_start=lam0,
+                                                **DAQP_LEVEL)
             if flag not in (1, 2):
                 z, flag, info = self._retry(dim, m, x_out)
             if flag not in (1, 2) or not math.isfinite(np.add.reduce(z)):
@@ -793,13 +792,17 @@ class NullSpaceHierarchy:
                 self.failed[name] += 1
                 status = f'{name}:daqp:{flag}'
                 break
-            k = run_levels(k, True, z, info['lam'], qp.R, qp.b, x_out, d.l, d.u, self._NT,
-                           geom, self._slack, self._counts, self._plan, self._plan_f,
-                           self._capped_level, self._c_ptr, self._c_col, self._c_val,
-                           self._screen, lam_rows, self._lam_zero, self.warm_start, self._w4,
-                           self._v_ptr, self._v_col, self._v_val, self._diag4, self._delta4,
-                           work)
+            k = run_levels(k, True, z, info['lam'], qp.R, qp.b, x_out, d.l, d.u, *tail)
         return QPResult(True, status, 0, time.perf_counter() - t0)
+
+    def _make_tail(self) -> tuple:
+        """Keep the arguments of run_levels after its first nine (warm_start read here)."""
+        self._tail = (self._NT, self._geom, self._slack, self._counts, self._plan,
+                      self._plan_f, self._capped_level, self._c_ptr, self._c_col, self._c_val,
+                      self._screen, self._lam_rows, self._lam_zero, bool(self.warm_start),
+                      self._w4, self._v_ptr, self._v_col, self._v_val, self._diag4,
+                      self._delta4, self._work)
+        return self._tail
 
     def _retry(self, dim: int, m: int, x: np.ndarray):
         """Solve again a level DAQP declared infeasible (RETRY, then solve_dual).
@@ -824,10 +827,9 @@ class NullSpaceHierarchy:
                                d.l, d.u, self._slack[0], self._screen, self._A, self._hi,
                                self._lo, self._kept, self._lam_zero, self._lam0)
                 self._geom[3] = m
-            H, f, A = self._qp_views(dim, m)
-            z, _, flag, info = self._daqp.solve(
-                H, f, A, self._hi[:m], self._lo[:m], self._sense[:m],
-                **DAQP_LEVEL, **RETRY[attempt])
+            H, f, A, hi, lo, sense, _ = self._qp_views(dim, m)
+            z, _, flag, info = self._daqp.solve(H, f, A, hi, lo, sense, **DAQP_LEVEL,
+                                                **RETRY[attempt])
             if flag in (1, 2):
                 break
         return z, flag, info
