@@ -718,7 +718,7 @@ class NullSpaceHierarchy:
                       self._hi, self._lo, self._kept, self._lam0, self._z, self._lam,
                       np.zeros((nv, nv)), np.zeros((nv, nv)), np.zeros((nv, nv)), np.zeros(nv),
                       np.zeros(nv), np.zeros(nv, dtype=np.intp))
-        self._views = {}
+        self._views = [(-1, -1)] * L     # per level: (dim, m, DAQP's views)
         #: per level: ticks on which it failed (the earlier levels' x is kept)
         self.failed = {lv: 0 for lv in self.levels}
         #: later levels start from their multipliers of the last tick (DAQP's dual_start;
@@ -729,6 +729,7 @@ class NullSpaceHierarchy:
         self.retries = 0
         #: later levels DAQP declared infeasible that went to solve_dual
         self.dual_solves = 0
+        self._level = 0                  # the level being retried
         self._make_tail()
 
     @property
@@ -741,15 +742,15 @@ class NullSpaceHierarchy:
         """Per level: ticks on which it was at its minimum already and not solved."""
         return {lv: int(n) for lv, n in zip(self.levels, self._counts[:, 1])}
 
-    def _qp_views(self, dim: int, m: int):
-        """(H, f, A, hi, lo, sense, lam0) of the level as DAQP's views, made once."""
-        views = self._views.get((dim, m))
-        if views is None:
-            views = self._views[(dim, m)] = (
-                self._H[:dim * dim].reshape(dim, dim), self._f[:dim],
-                self._A[:m * dim].reshape(m, dim), self._hi[:m], self._lo[:m], self._sense[:m],
-                self._lam0[:m])
-        return views
+    def _qp_views(self, k: int, dim: int, m: int):
+        """(H, f, A, hi, lo, sense, lam0) of level k as DAQP's views, kept while dim, m hold."""
+        views = self._views[k]
+        if views[0] != dim or views[1] != m:
+            views = self._views[k] = (dim, m, self._H[:dim * dim].reshape(dim, dim),
+                                      self._f[:dim], self._A[:m * dim].reshape(m, dim),
+                                      self._hi[:m], self._lo[:m], self._sense[:m],
+                                      self._lam0[:m])
+        return views[2:]
 
     def solve(self, x_out: np.ndarray, folded: bool = False) -> QPResult:
         """Solve the levels in order; x_out gets the last level's solution.
@@ -782,10 +783,11 @@ class NullSpaceHierarchy:
         n_levels = len(self.levels)
         while k < n_levels:
             dim, m = int(geom[1]), int(geom[3])
-            H, f, A, hi, lo, sense, lam0 = self._qp_views(dim, m)
+            H, f, A, hi, lo, sense, lam0 = self._qp_views(k, dim, m)
             z, _, flag, info = self._daqp.solve(H, f, A, hi, lo, sense, dual_start=lam0,
                                                 **DAQP_LEVEL)
             if flag not in (1, 2):
+                self._level = k
                 z, flag, info = self._retry(dim, m, x_out)
             if flag not in (1, 2) or not math.isfinite(np.add.reduce(z)):
                 name = self.levels[k]
@@ -827,7 +829,7 @@ class NullSpaceHierarchy:
                                d.l, d.u, self._slack[0], self._screen, self._A, self._hi,
                                self._lo, self._kept, self._lam_zero, self._lam0)
                 self._geom[3] = m
-            H, f, A, hi, lo, sense, _ = self._qp_views(dim, m)
+            H, f, A, hi, lo, sense, _ = self._qp_views(self._level, dim, m)
             z, _, flag, info = self._daqp.solve(H, f, A, hi, lo, sense, **DAQP_LEVEL,
                                                 **RETRY[attempt])
             if flag in (1, 2):

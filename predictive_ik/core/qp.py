@@ -168,8 +168,9 @@ class DaqpBackend:
         lo, hi = data.l[:nb], data.u[:nb]
         with np.errstate(invalid='ignore'):            # 0 * inf for unbounded variables
             pos, neg = np.maximum(static, 0.0), np.minimum(static, 0.0)
-            self._reach_hi = np.nan_to_num(pos @ hi + neg @ lo, nan=np.inf)
-            self._reach_lo = np.nan_to_num(pos @ lo + neg @ hi, nan=-np.inf)
+            #: [reach_hi; reach_lo] of the static rows over the outer box
+            self._reach = np.vstack([np.nan_to_num(pos @ hi + neg @ lo, nan=np.inf),
+                                     np.nan_to_num(pos @ lo + neg @ hi, nan=-np.inf)])
         #: rows of data handed to DAQP: the box, the static rows kept, the bounded dynamic rows
         self._sel = np.arange(nc, dtype=np.intp)
         self._sel_new = np.zeros(nc, dtype=np.intp)
@@ -181,8 +182,8 @@ class DaqpBackend:
         self._lam_full = np.zeros(nc)
         self._Ag = np.array(data.A[nb:])
         self._H = np.empty((nv, nv))
-        #: per row count n: DAQP's views of the rows and the warm start (made once)
-        self._views = {}
+        #: (n, DAQP's views of the n rows and the warm start) of the last solve
+        self._views = (-1,)
         self._cold = {}
         #: added to P's diagonal: 0 for a definite P, > 0 for the singular levels of (20)
         self.regularisation = 0.0
@@ -205,15 +206,13 @@ class DaqpBackend:
         """
         t0 = time.perf_counter()
         d, nb = self.data, self._nb
-        n = reduce_problem(d.P, self.regularisation, self._H, d.A, d.u, d.l, self._reach_hi,
-                           self._reach_lo, nb, self._ns, self._sel, self._sel_new, self._n,
-                           update_a, self._Ag, self._bu, self._bl, self._sense, self._lam,
-                           self._lam_full)
-        views = self._views.get(n)
-        if views is None:
-            views = self._views[n] = (self._Ag[:n - nb], self._bu[:n], self._bl[:n],
-                                      self._sense[:n], {'dual_start': self._lam[:n]})
-        Ag, bu, bl, sense, warm = views
+        n = reduce_problem(d.P, self.regularisation, self._H, d.A, d.u, d.l, self._reach, nb,
+                           self._ns, self._sel, self._sel_new, self._n, update_a, self._Ag,
+                           self._bu, self._bl, self._sense, self._lam, self._lam_full)
+        if self._views[0] != n:              # one slot: the row count changes seldom
+            self._views = (n, self._Ag[:n - nb], self._bu[:n], self._bl[:n], self._sense[:n],
+                           {'dual_start': self._lam[:n]})
+        _, Ag, bu, bl, sense, warm = self._views
         x, _, flag, info = self._daqp.solve(self._H, d.q, Ag, bu, bl, sense, **self._settings,
                                             **(warm if self._warm else self._cold))
         self.rows_used = n - nb
@@ -250,15 +249,19 @@ def accept_solution(x, lam, x_out, lam_keep):
 
 
 @njit(cache=True, nogil=True)
-def reduce_problem(P, reg, H, A, u, lo, reach_hi, reach_lo, nb, ns, sel, sel_new, n_sel,
-                   update_a, Ag, bu, bl, sense, lam, lam_full):
+def reduce_problem(P, reg, H, A, u, lo, reach, nb, ns, sel, sel_new, n_sel, update_a, Ag, bu,
+                   bl, sense, lam, lam_full):
     """Write the tick's reduced problem for DAQP and keep the multipliers with their rows.
 
     H = P + reg I (P is kept symmetric by its owner). The problem is the box, the static rows
     that can bind and the bounded dynamic rows, of A x in [lo, u]. A static row i in [nb, ns)
-    is kept when reach_hi[i - nb] > u[i] or reach_lo[i - nb] < lo[i]; a dynamic row (i >= ns)
-    when one of its bounds is finite. Returns the count (also in n_sel[0]).
+    is kept when reach[0, i - nb] > u[i] or reach[1, i - nb] < lo[i]; a dynamic row
+    (i >= ns) when one of its bounds is finite. Returns the count (also in n_sel[0]).
+
+    (Not 20 arguments: numba 0.68's dispatcher keeps about 200 bytes per call of a function
+    with exactly 20, measured.)
     """
+    reach_hi, reach_lo = reach[0], reach[1]
     nv = P.shape[0]
     for i in range(nv):
         for j in range(nv):
