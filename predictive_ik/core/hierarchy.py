@@ -126,13 +126,16 @@ def task_cost(R, b, r0, r1, s0, reg, P, q, Rt):
         for a in range(nr):
             acc -= ri[a] * b[r0 + a]
         q[i] = acc - reg if i >= s0 else acc
+        pi = P[i]
         for j in range(i, nv):
             rj = Rt[j]
             acc = 0.0
             for a in range(nr):
                 acc += ri[a] * rj[a]
-            P[i, j] = acc
-            P[j, i] = acc
+            pi[j] = acc
+    for i in range(nv):                 # the lower triangle
+        for j in range(i):
+            P[i, j] = P[j, i]
 
 
 @njit(cache=True, nogil=True, fastmath=FAST)
@@ -731,6 +734,10 @@ class NullSpaceHierarchy:
         self.dual_solves = 0
         self._level = 0                  # the level being retried
         self._make_tail()
+        # compiled (or loaded from numba's disk cache) now, not on the first tick that needs
+        # it: measured 11 ms on tick 1220 of X1 1 s (p = 5), the first retry of the run
+        solve_dual(self._H, self._f, self._A, self._lo, self._hi, 1, 0, 1e-9, 1, self._z,
+                   *self._dual_work)
 
     @property
     def held(self) -> int:
