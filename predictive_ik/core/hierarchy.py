@@ -24,9 +24,9 @@ Each later level is first solved on the rows active at its optimum one tick earl
 (solve_on_active_set, kept only when its KKT conditions hold), else by DAQP warm-started from
 those multipliers; a level DAQP declares infeasible is retried (RETRY: cold, proximal, the
 dual method of core/dual_qp.py, then wider bounds). Every level's H is scaled to a unit
-largest diagonal, the scaling level is skipped when every s_i is at its cap, and the basis
-is kept as rows and reflected in place, and the levels run in one compiled call until one
-needs DAQP (docs/hierarchy.md gives the tick cost of each).
+largest diagonal, the scaling level is skipped when every s_i is at its cap, the basis is
+kept as rows and reflected in place, and the levels run in one compiled call until one needs
+DAQP (docs/hierarchy.md gives the tick cost of each).
 
 This is the null-space method of prioritised least squares (Siciliano and Slotine 1991;
 Kanoun, Lamiraux and Wieber 2011, [7] of the paper), with the inequalities kept as
@@ -704,7 +704,7 @@ class NullSpaceHierarchy:
                 self._plan[k, 2:] = self._rows[k]
                 self._plan_f[k] = proximal[self.levels[k]]
             self._capped_level[k] = self.levels[k] == 'scaling'
-        #: [off, dim of the basis columns, -, m, RN kept, capped] (run_levels)
+        #: [off, dim of the basis rows of NT, -, m, RN kept, capped] (run_levels)
         self._geom = np.zeros(6, dtype=np.intp)
         self._slack = np.zeros(1)
         #: per level: (held, skipped) counts (run_levels)
