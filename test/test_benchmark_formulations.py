@@ -48,7 +48,8 @@ def test_sizes(case):
     n, p, r = ctl.n, ctl.qp.p, ctl.qp.r
     assert form.ny == ctl.qp.nv + p * r * n == 84
     assert form.A_eq.shape == (p * r * n, 84)
-    assert form.data.nc == 84 + p * n + p * r * n
+    # bounds, viability (26), s_i <= s_1 (p - 1 rows), dynamics
+    assert form.data.nc == 84 + p * n + (p - 1) + p * r * n
 
 
 @pytest.mark.parametrize('rho', [0.0, 1.0])

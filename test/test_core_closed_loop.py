@@ -285,7 +285,9 @@ def test_osqp_against_daqp_on_the_weighted_qp(kin, q_x1):
     Measured (600 ticks of X1 at 2 s, weighted form, identified robot, rate-bounded move, no
     time limit): DAQP 0 failures, applied move within 8.3e-7 rad/s^2 (median) of a direct KKT
     solve, e_max 4.3e-7 m, sigma 0.599 s; OSQP 0 failures, move off the KKT solution by 1.35
-    rad/s^2 (median), e_max 2.1e-5 m. With the shipped 0.8 ms limit on a loaded machine OSQP
+    rad/s^2 (median), e_max 2.1e-5 m; with the rows s_i <= s_1 (NO_PLANNED_SPEEDUP): DAQP
+    1.2e-6 rad/s^2, 4.3e-7 m; OSQP 0.40 rad/s^2, 1.4e-5 m. With the shipped 0.8 ms limit on a
+    loaded machine OSQP
     failed on 118 ticks (braking) and e_max was 6.3e-3 m (scripts/benchmark_ik.py times it).
     Should OSQP come close to DAQP, this test fails and the solver choice is to be measured
     again.
@@ -293,7 +295,7 @@ def test_osqp_against_daqp_on_the_weighted_qp(kin, q_x1):
     f_d, gaps_d, e_d, sigma_d = _backend_run(kin, q_x1, 'daqp')
     f_o, gaps_o, e_o, sigma_o = _backend_run(kin, q_x1, 'osqp')
     assert f_d == 0 and np.median(gaps_d) < 1e-4 and e_d < 1e-3
-    assert np.median(gaps_o) > 0.5                 # the applied move is not the QP's [rad/s^2]
+    assert np.median(gaps_o) > 0.1                 # the applied move is not the QP's [rad/s^2]
     assert e_o > 10 * e_d
 
 

@@ -180,6 +180,20 @@ def test_kkt_certificate_confirms_daqp_and_rejects_a_perturbed_point():
     assert not (bad.ok and bad.max_step < 1e-3)
 
 
+def test_kkt_certificate_with_dependent_active_rows():
+    """x1 <= 1, x2 <= 1 and x2 - x1 <= 0 all active at the optimum (1, 1) of |x - (3, 1.5)|^2.
+
+    The least-squares multipliers are (3, 2, -1) (a negative one on an upper row); the
+    right-signed (4, 1, 0) exists, so the point is certified; (1, 0.5) is not optimal.
+    """
+    P = 2.0 * np.eye(2)
+    q = -2.0 * np.array([3.0, 1.5])
+    A = np.array([[1.0, 0.0], [0.0, 1.0], [-1.0, 1.0]])
+    lo, hi = np.full(3, -np.inf), np.array([1.0, 1.0, 0.0])
+    assert kkt_certificate(P, q, A, lo, hi, np.array([1.0, 1.0])).ok
+    assert not kkt_certificate(P, q, A, lo, hi, np.array([1.0, 0.5])).ok
+
+
 def test_daqp_presolve_drops_only_rows_that_cannot_bind():
     """Screened and unscreened DAQP give the same x, near the limits (rows kept) and away."""
     rng = np.random.default_rng(13)

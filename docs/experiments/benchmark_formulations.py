@@ -205,6 +205,12 @@ class SparseForm:
             via_lo.append(np.broadcast_to(lo, (p, n)).ravel())
             via_hi.append(np.broadcast_to(hi, (p, n)).ravel())
         self.n_via = len(pairs) * p * n
+        # s_i - s_1 <= 0 (NO_PLANNED_SPEEDUP of core/formulation.py), as in the condensed QP
+        self.n_speedup = qp.n_fixed - qp._bounds_end
+        if self.n_speedup:
+            blk = np.zeros((self.n_speedup, self.ny))
+            blk[:, qp.nu:qp.nv] = qp.data.A[qp._bounds_end:qp.n_fixed, qp.nu:qp.nv]
+            blocks.append(blk)
         dyn = np.zeros((p * r * n, self.ny))
         eye = np.eye(n)
         for i in range(p):
@@ -236,6 +242,9 @@ class SparseForm:
         if pairs:
             self.data.l[self.ny:self.ny + self.n_via] = np.concatenate(via_lo)
             self.data.u[self.ny:self.ny + self.n_via] = np.concatenate(via_hi)
+        rows = slice(self.ny + self.n_via, self.ny + self.n_via + self.n_speedup)
+        self.data.l[rows] = -np.inf
+        self.data.u[rows] = 0.0
         self._pmask_full = self.data.p_pattern.toarray() != 0.0
         self._pmask_full |= self._pmask_full.T
         self._varying_blocks(r_mask)

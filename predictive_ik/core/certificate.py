@@ -53,4 +53,20 @@ def kkt_certificate(P, q, A, l, u, x, active_tol=1e-7, feas_tol=1e-6,  # noqa: E
     eq = up[rows] & (np.abs(u[rows] - l[rows]) <= active_tol)
     dual_ok = bool(np.all(lam[up[rows] & ~eq] >= -lam_scale) and
                    np.all(lam[lo[rows]] <= lam_scale))
+    if not dual_ok and na:
+        dual_ok = _signed_multipliers(P @ xk + q, Aa, up[rows], eq, lam_scale)
     return Certificate(xk, feasible, dual_ok, float(np.max(np.abs(xk - x))))
+
+
+def _signed_multipliers(grad, Aa, upper, eq, tol) -> bool:
+    """Return whether A_a' lam = -grad has a solution of the right signs (dependent rows).
+
+    With dependent rows (e.g. s_i <= 1 and s_i - s_1 <= 0 at s = 1) the least-squares
+    multipliers may split a positive one into parts of both signs; a non-negative least
+    squares over the rows taken with their sign (both signs for equalities) decides.
+    """
+    from scipy.optimize import nnls
+    sign = np.where(upper, 1.0, -1.0)
+    cols = np.hstack([Aa.T * sign, -Aa[eq].T])
+    _, resid = nnls(cols, -grad)
+    return bool(resid <= tol * (1.0 + np.linalg.norm(grad)))

@@ -7,15 +7,16 @@ Cost terms are least-squares residuals ``A_k x - b_k`` (paper's w_k):
     w4:           the last, definite level (see ``smoothing_rows``)
 Constraints: input bounds (the first move also within qddd_max T of the last applied one,
 ``set_move_rate``), s in [0, 1], (22) at every instant and derivative d < r, and the
-linearised viability (26). Their matrices are constant (kron of scalar horizon matrices with I_n,
-constant viability slopes), so only their bounds change from tick to tick; the hierarchical form
+linearised viability (26), and s_i <= s_1 (NO_PLANNED_SPEEDUP). Their matrices are constant
+(kron of scalar horizon matrices with I_n, constant viability slopes), so only their bounds
+change from tick to tick; the hierarchical form
 (20) is solved over the same rows level by level (core/hierarchy.py).
 
 The condensed form was kept over the sparse state-space form (states as variables with equality
 dynamics), measured by scripts/benchmark_formulations.py on X1 (T_tot 1 s, p = 3, 500 ticks):
-30 variables / 111 rows against 84 / 165; DAQP solves the condensed QP in 85 us mean against
-321 us sparse, with the same optimum (u_1 within 3e-8 rad/s^2); OSQP takes 456 us condensed and
-12.7 ms sparse (253 of 500 solves not converged).
+30 variables / 111 rows against 84 / 165 (before the p - 1 rows s_i <= s_1); DAQP solves the
+condensed QP in 85 us mean against 321 us sparse, with the same optimum (u_1 within 3e-8
+rad/s^2); OSQP takes 456 us condensed and 12.7 ms sparse (253 of 500 solves not converged).
 """
 import numpy as np
 
@@ -37,6 +38,13 @@ BOUND_MARGIN = 1e-6
 #: r = 3: the jerk part of w4 is its integral over the horizon, each move weighted by the time
 #: it acts (relative to the first move's T), not the plain sum of squares; see smoothing_rows.
 JERK_INTEGRAL = True
+#: The plan may not promise a faster timing law than the one it applies: s_i <= s_1 for
+#: i = 2..p. Only s_1 advances sigma (sigma += T s_1), and the later s_i are decided anew every
+#: tick. With them free, X2 at 0.8 s (hierarchical) stopped: s_1 = 0 for 10 s, the joints in
+#: self-motion at their velocity limits, while each tick's plan had s_3 at 0.41 and s_1 at
+#: its largest feasible value was 0.0012 (docs/motion_quality.md, the crawl). The plan may
+#: still slow down ahead of a corner.
+NO_PLANNED_SPEEDUP = True
 #: Level names, in priority order.
 LEVELS = ('task', 'scaling', 'secondary', 'smoothing')
 
@@ -140,7 +148,14 @@ class PredictiveQP:
                     slope, p)[:, None]
                 blocks.append(blk)
         self._bounds_end = sum(b.shape[0] for b in blocks)
-        self.n_fixed = self._bounds_end
+        #: rows s_i - s_1 <= 0, i = 2..p (NO_PLANNED_SPEEDUP), after (22)/(26)
+        self._n_speedup = p - 1 if NO_PLANNED_SPEEDUP else 0
+        if self._n_speedup:
+            blk = np.zeros((p - 1, self.nv))
+            blk[:, self.applied_scaling] = -1.0
+            blk[np.arange(p - 1), self.nu + 1 + np.arange(p - 1)] = 1.0
+            blocks.append(blk)
+        self.n_fixed = self._bounds_end + self._n_speedup
         A = np.vstack(blocks)
         a_mask = A != 0.0
         self.data = QPData(np.ones((self.nv, self.nv), dtype=bool), a_mask)
@@ -151,6 +166,8 @@ class PredictiveQP:
         self.data.u[:self.nu] = np.tile(limits.upper[r] * self.move_unit, c)
         self.data.l[self.nu:self.nv] = 0.0
         self.data.u[self.nu:self.nv] = 1.0
+        self.data.l[self._bounds_end:self.n_fixed] = -np.inf
+        self.data.u[self._bounds_end:self.n_fixed] = 0.0
         # the first move's box, views for set_move_rate (r-th derivative bounds of (22))
         self._u1_lo, self._u1_hi = self.data.l[:n], self.data.u[:n]
         self._in_lo = limits.lower[r] * self.move_unit
