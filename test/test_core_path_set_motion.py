@@ -41,3 +41,33 @@ def test_path_set_case_finishes_without_chatter(kin, name, t_tot, e_bound, formu
     jumps = np.abs(np.diff(log.qdd, axis=0)).max(axis=1)
     assert np.mean(jumps > 0.5 * cfg.robot.qdd_max.max()) <= 0.005
     assert distance_to_path(path, log.tcp).max() <= e_bound
+
+
+@pytest.mark.parametrize('formulation', ['weighted', 'hierarchical'])
+def test_fast_x2_does_not_crawl(kin, formulation):
+    """X2 perturbed (seed 1) at 0.8 s: the timing law keeps going, and no plan outruns s_1.
+
+    Before the rows s_i <= s_1 (NO_PLANNED_SPEEDUP) the hierarchical form stopped at
+    sigma 0.33 with s_1 = 0 for 10 s (s_mean 0.031), the weighted one crawled (s_mean 0.091);
+    measured after: 0.424 / 0.399, e_max 1.1e-3 / 5.3e-3 m.
+    """
+    from predictive_ik.paths import paper_path
+    cfg = CFG.with_ik(formulation=formulation)
+    path, t_tot = paper_path('X2', 1), 0.8
+    ctl = make_controller(kin, cfg.robot, cfg.ik, cfg.solver)
+    qp = ctl.qp
+    q0 = static_ik(kin, cfg.robot, path.start)
+    ctl.warm_up(q0)
+    ctl.start(Trajectory(path, t_tot), q0)
+    s_task, outrun = [], 0.0
+    for _ in range(int(6.0 / ctl.T)):
+        ctl.step()
+        s = ctl.x[qp.nu:qp.nv]
+        outrun = max(outrun, float(np.max(s[1:] - s[0])))
+        if ctl.cmd.sigma < t_tot:
+            s_task.append(ctl.cmd.s)
+        if ctl.done:
+            break
+    assert ctl.done, 'X2 at 0.8 s must finish within 6 s'
+    assert np.mean(s_task) > 0.3
+    assert outrun <= 1e-6
