@@ -9,8 +9,8 @@ Constraints: input bounds (the first move also within qddd_max T of the last app
 ``set_move_rate``), s in [0, 1], (22) at every instant and derivative d < r, and the
 linearised viability (26), and s_i <= s_1 (NO_PLANNED_SPEEDUP). Their matrices are constant
 (kron of scalar horizon matrices with I_n, constant viability slopes), so only their bounds
-change from tick to tick; the hierarchical form
-(20) is solved over the same rows level by level (core/hierarchy.py).
+change from tick to tick; the hierarchical form (20) is solved over the same rows level by
+level (core/hierarchy.py).
 
 The condensed form was kept over the sparse state-space form (states as variables with equality
 dynamics), measured by scripts/benchmark_formulations.py on X1 (T_tot 1 s, p = 3, 500 ticks):
