@@ -16,14 +16,13 @@ these:
 """
 import numpy as np
 import pytest
-from test_following_state_machine import resume_in_process
+from test_following_state_machine import FollowerLoop, resume_in_process
 
 from predictive_ik.config import load_config
 from predictive_ik.core import make_controller
-from predictive_ik.following import PathFollower, RecordingLog, State
-from predictive_ik.paths import approach_table, LinePath, SampledTrajectory, Trajectory
+from predictive_ik.following import State
 from predictive_ik.robot.kinematics import default_kinematics
-from predictive_ik.ros.parameters import IK_NODE, SIM_NODE
+from predictive_ik.ros.parameters import SIM_NODE
 from predictive_ik.ros.sim_node import continue_command, DRIVE_SPEED_FACTOR, MAX_LAG_TICKS
 from predictive_ik.sim import robot_plant
 
@@ -71,18 +70,14 @@ class SimRobot:
         self.age += 1
 
 
-class SimLoop:
+class SimLoop(FollowerLoop):
     """A PathFollower around the shipped controller, closed by :class:`SimRobot`."""
 
+    MAX_TICKS = 8000
+
     def __init__(self, kin):
-        ctl = make_controller(kin, ROBOT, CFG.ik, CFG.solver)
-        ctl.warm_up(ROBOT.q_home)
-        self.params = {name: spec.default for name, spec in IK_NODE.items()}
-        self.f = PathFollower(ctl, kin, ROBOT, self.params, RecordingLog(),
-                              lambda tcp, start, p: approach_table(
-                                  tcp, start, p['approach_speed'], p['approach_threshold']))
+        super().__init__(make_controller(kin, ROBOT, CFG.ik, CFG.solver), kin)
         self.sim = SimRobot()
-        self.now = 0
         self.cmds = []
         self.blocked = None               # (joint, q): a joint measured stuck there
         self.f.measured(self.sim.plant.q, self.sim.plant.qd, self.now)
@@ -132,18 +127,6 @@ class SimLoop:
             self.report()
             self.ik_tick(period_ns=(ticks + 1) * T_NS)
 
-    def run_until(self, predicate, max_ticks=8000):
-        for _ in range(max_ticks):
-            if predicate():
-                return True
-            self.tick()
-        return predicate()
-
-    def line(self):
-        start = self.f.kin.tcp(self.f.ctl.z[:, 0])
-        end = start + [0.0, LENGTH, 0.0]
-        return SampledTrajectory(Trajectory(LinePath(start, end), T_TOT)), end
-
     def assert_safe(self):
         q, qd, qdd = (np.array(v) for v in zip(*self.cmds))
         assert np.all(np.isfinite(q)) and np.all(np.isfinite(qd))
@@ -154,7 +137,7 @@ class SimLoop:
 
 def _tracking(kin):
     loop = SimLoop(kin)
-    main, end = loop.line()
+    main, end = loop.line(length=LENGTH, t_tot=T_TOT)
     assert loop.f.adopt(main, what='started a line')
     assert loop.run_until(lambda: loop.f.ctl.cmd.sigma > 0.3)
     return loop, end

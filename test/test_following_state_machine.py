@@ -41,12 +41,13 @@ def resume_in_process(f, resume, max_knots=64):
         f.adopt(SampledTrajectory(rest), what='resumed the interrupted path', resume=True)
 
 
-class Loop:
-    """A follower around the shipped controller, closed by an ideal plant."""
+class FollowerLoop:
+    """A PathFollower around ctl (the IK node's parameters); subclasses close it by tick()."""
 
-    def __init__(self, kin, **params):
-        ctl = make_controller(kin, ROBOT, CFG.ik.__class__(**{
-            **CFG.ik.__dict__, 'secondary_task': 'none'}), CFG.solver)
+    #: run_until's default tick budget
+    MAX_TICKS = 5000
+
+    def __init__(self, ctl, kin, **params):
         ctl.warm_up(ROBOT.q_home)
         self.params = {name: spec.default for name, spec in IK_NODE.items()}
         self.params.update(params)
@@ -55,6 +56,30 @@ class Loop:
                               lambda tcp, start, p: approach_table(
                                   tcp, start, p['approach_speed'], p['approach_threshold']))
         self.now = 0
+
+    def tick(self):
+        raise NotImplementedError
+
+    def run_until(self, predicate, max_ticks=None):
+        for _ in range(self.MAX_TICKS if max_ticks is None else max_ticks):
+            if predicate():
+                return True
+            self.tick()
+        return predicate()
+
+    def line(self, offset=(0.0, 0.0, 0.0), length=0.1, t_tot=0.5, direction=(0.0, 1.0, 0.0)):
+        """Return a line from TCP + offset [m] along the unit ``direction``, tabulated."""
+        start = self.f.kin.tcp(self.f.ctl.z[:, 0]) + np.asarray(offset)
+        end = start + length * np.asarray(direction)
+        return SampledTrajectory(Trajectory(LinePath(start, end), t_tot)), end
+
+
+class Loop(FollowerLoop):
+    """A follower around the shipped controller, closed by an ideal plant."""
+
+    def __init__(self, kin, **params):
+        super().__init__(make_controller(kin, ROBOT, CFG.ik.__class__(**{
+            **CFG.ik.__dict__, 'secondary_task': 'none'}), CFG.solver), kin, **params)
         self.meas = (ROBOT.q_home.copy(), np.zeros(ROBOT.n))
         self.feed = True            # the plant reports its state
         self.offset = np.zeros(ROBOT.n)
@@ -77,19 +102,6 @@ class Loop:
         self.cmds.append((cmd.q.copy(), cmd.qd.copy(), cmd.qdd.copy(), cmd.s))
         self.meas = (cmd.q.copy(), cmd.qd.copy())
         return cmd
-
-    def run_until(self, predicate, max_ticks=5000):
-        for _ in range(max_ticks):
-            if predicate():
-                return True
-            self.tick()
-        return predicate()
-
-    def line(self, offset, length=0.1, t_tot=0.5, direction=(0.0, 1.0, 0.0)):
-        """Return a line from TCP + offset [m] along the unit ``direction``, tabulated."""
-        start = self.f.kin.tcp(self.f.ctl.z[:, 0]) + np.asarray(offset)
-        end = start + length * np.asarray(direction)
-        return SampledTrajectory(Trajectory(LinePath(start, end), t_tot)), end
 
     def assert_safe(self):
         q, qd, qdd, s = (np.array(v) for v in zip(*self.cmds))

@@ -206,10 +206,11 @@ class SparseForm:
             via_hi.append(np.broadcast_to(hi, (p, n)).ravel())
         self.n_via = len(pairs) * p * n
         # s_i - s_1 <= 0 (NO_PLANNED_SPEEDUP of core/formulation.py), as in the condensed QP
-        self.n_speedup = qp.n_fixed - qp._bounds_end
+        speedup = qp.speedup_rows
+        self.n_speedup = speedup.stop - speedup.start
         if self.n_speedup:
             blk = np.zeros((self.n_speedup, self.ny))
-            blk[:, qp.nu:qp.nv] = qp.data.A[qp._bounds_end:qp.n_fixed, qp.nu:qp.nv]
+            blk[:, qp.nu:qp.nv] = qp.data.A[speedup, qp.nu:qp.nv]
             blocks.append(blk)
         dyn = np.zeros((p * r * n, self.ny))
         eye = np.eye(n)

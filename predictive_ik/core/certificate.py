@@ -10,6 +10,7 @@ It is the "direct KKT solve" the tests compare a solver's applied move against.
 from typing import NamedTuple
 
 import numpy as np
+from scipy.optimize import nnls
 
 
 class Certificate(NamedTuple):
@@ -65,7 +66,6 @@ def _signed_multipliers(grad, Aa, upper, eq, tol) -> bool:
     multipliers may split a positive one into parts of both signs; a non-negative least
     squares over the rows taken with their sign (both signs for equalities) decides.
     """
-    from scipy.optimize import nnls
     sign = np.where(upper, 1.0, -1.0)
     cols = np.hstack([Aa.T * sign, -Aa[eq].T])
     _, resid = nnls(cols, -grad)

@@ -149,13 +149,14 @@ class PredictiveQP:
                 blocks.append(blk)
         self._bounds_end = sum(b.shape[0] for b in blocks)
         #: rows s_i - s_1 <= 0, i = 2..p (NO_PLANNED_SPEEDUP), after (22)/(26)
-        self._n_speedup = p - 1 if NO_PLANNED_SPEEDUP else 0
-        if self._n_speedup:
-            blk = np.zeros((p - 1, self.nv))
+        n_speedup = p - 1 if NO_PLANNED_SPEEDUP else 0
+        self.speedup_rows = slice(self._bounds_end, self._bounds_end + n_speedup)
+        if n_speedup:
+            blk = np.zeros((n_speedup, self.nv))
             blk[:, self.applied_scaling] = -1.0
-            blk[np.arange(p - 1), self.nu + 1 + np.arange(p - 1)] = 1.0
+            blk[np.arange(n_speedup), self.nu + 1 + np.arange(n_speedup)] = 1.0
             blocks.append(blk)
-        self.n_fixed = self._bounds_end + self._n_speedup
+        self.n_fixed = self.speedup_rows.stop
         A = np.vstack(blocks)
         a_mask = A != 0.0
         self.data = QPData(np.ones((self.nv, self.nv), dtype=bool), a_mask)
@@ -166,8 +167,8 @@ class PredictiveQP:
         self.data.u[:self.nu] = np.tile(limits.upper[r] * self.move_unit, c)
         self.data.l[self.nu:self.nv] = 0.0
         self.data.u[self.nu:self.nv] = 1.0
-        self.data.l[self._bounds_end:self.n_fixed] = -np.inf
-        self.data.u[self._bounds_end:self.n_fixed] = 0.0
+        self.data.l[self.speedup_rows] = -np.inf
+        self.data.u[self.speedup_rows] = 0.0
         # the first move's box, views for set_move_rate (r-th derivative bounds of (22))
         self._u1_lo, self._u1_hi = self.data.l[:n], self.data.u[:n]
         self._in_lo = limits.lower[r] * self.move_unit

@@ -724,10 +724,7 @@ class NullSpaceHierarchy:
         self._views = [(-1, -1)] * L     # per level: (dim, m, DAQP's views)
         #: per level: ticks on which it failed (the earlier levels' x is kept)
         self.failed = {lv: 0 for lv in self.levels}
-        #: later levels start from their multipliers of the last tick (DAQP's dual_start;
-        #: measured on X1 1 s: 24.8 -> 2.9 iterations a level at p = 3, 44.5 -> 4.2 at p = 5);
-        #: False: cold
-        self.warm_start = True
+        self._warm_start = True
         #: later levels solved again with DAQP's proximal iterations
         self.retries = 0
         #: later levels DAQP declared infeasible that went to solve_dual
@@ -783,7 +780,7 @@ class NullSpaceHierarchy:
             return QPResult(False, f'{self.levels[0]}:{res.status}', res.iterations,
                             time.perf_counter() - t0)
         geom = self._geom
-        tail = self._tail if self.warm_start == self._tail[13] else self._make_tail()
+        tail = self._tail
         k = start_levels(folded, self._folded_rows, self._reach_hi, self._reach_lo, self.nv,
                          qp.nu, qp.R, qp.b, x_out, d.l, d.u, *tail)
         status = 'ok'
@@ -804,11 +801,25 @@ class NullSpaceHierarchy:
             k = run_levels(k, True, z, info['lam'], qp.R, qp.b, x_out, d.l, d.u, *tail)
         return QPResult(True, status, 0, time.perf_counter() - t0)
 
+    @property
+    def warm_start(self) -> bool:
+        """Later levels start from their multipliers of the last tick (DAQP's dual_start).
+
+        Measured on X1 1 s: 24.8 -> 2.9 iterations a level at p = 3, 44.5 -> 4.2 at p = 5.
+        False: cold.
+        """
+        return self._warm_start
+
+    @warm_start.setter
+    def warm_start(self, value: bool) -> None:
+        self._warm_start = bool(value)
+        self._make_tail()
+
     def _make_tail(self) -> tuple:
-        """Keep the arguments of run_levels after its first nine (warm_start read here)."""
+        """Keep the arguments of run_levels after its first nine (warm_start among them)."""
         self._tail = (self._NT, self._geom, self._slack, self._counts, self._plan,
                       self._plan_f, self._capped_level, self._c_ptr, self._c_col, self._c_val,
-                      self._screen, self._lam_rows, self._lam_zero, bool(self.warm_start),
+                      self._screen, self._lam_rows, self._lam_zero, self._warm_start,
                       self._w4, self._v_ptr, self._v_col, self._v_val, self._diag4,
                       self._delta4, self._work)
         return self._tail
