@@ -19,6 +19,7 @@ tolerance are relaxed for the demo (``--state-timeout``, ``--drift-tolerance``) 
 scheduling hiccup does not stop the run; their defaults in the node are safety values.
 """
 import argparse
+import contextlib
 import json
 import os
 from pathlib import Path
@@ -49,6 +50,8 @@ ROS_PATH, ROS_T_TOT = 'X1', 2.0
 DISCOVERY_TIMEOUT = 30.0
 ROS_TIMEOUT = 60.0
 EXIT_TIMEOUT = 10.0
+#: Lines of a hung node's log printed with its stacks (NodeProcess.stop).
+STACK_LINES = 60
 #: Time recorded after the IK node reports the end [s] (the tail of the settling).
 TAIL_TIME = 0.5
 #: How often the node logs are polled [s].
@@ -240,7 +243,11 @@ class NodeProcess:
         return self.proc.poll() is None
 
     def stop(self, timeout: float = EXIT_TIMEOUT) -> Optional[int]:
-        """SIGINT, wait up to ``timeout`` [s], then SIGTERM, then SIGKILL; the exit code."""
+        """SIGINT, wait up to ``timeout`` [s], then SIGTERM, then SIGKILL; the exit code.
+
+        A node that ignores SIGINT is asked for its threads' stacks first (SIGUSR1, see
+        ``ros.runner.run``); the end of its log is printed to stderr.
+        """
         for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
             if self.proc.poll() is not None:
                 break
@@ -249,8 +256,18 @@ class NodeProcess:
                 self.proc.wait(timeout)
             except subprocess.TimeoutExpired:
                 print(f'  {self.name} did not exit on {sig.name}', file=sys.stderr)
+                if sig is signal.SIGINT:
+                    self._print_stacks()
         self._log.close()
         return self.proc.poll()
+
+    def _print_stacks(self, wait: float = 0.5) -> None:
+        """Ask the hung process for its stacks (SIGUSR1) and print the end of its log."""
+        with contextlib.suppress(ProcessLookupError):
+            self.proc.send_signal(signal.SIGUSR1)
+        time.sleep(wait)
+        tail = self.text().splitlines()[-STACK_LINES:]
+        print('\n'.join(f'    {line}' for line in tail), file=sys.stderr)
 
 
 def _renice(increment: int) -> None:

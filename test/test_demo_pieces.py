@@ -5,6 +5,7 @@ real node process stopped by SIGINT.
 """
 import json
 import os
+import sys
 import time
 
 import numpy as np
@@ -99,3 +100,24 @@ def test_frames_of_a_run_are_rendered(tmp_path):
     sizes = [os.path.getsize(f) for f in frames]
     assert min(sizes) > 2000
     assert len(set(sizes)) > 1                      # the robot moved between frames
+
+
+def test_a_node_that_ignores_sigint_leaves_its_stacks(tmp_path, capsys):
+    """NodeProcess.stop escalates past SIGINT and prints the hung process's Python stack."""
+    code = ('import faulthandler, signal, time\n'
+            'faulthandler.register(signal.SIGUSR1, all_threads=True)\n'
+            'signal.signal(signal.SIGINT, signal.SIG_IGN)\n'
+            'print("ready", flush=True)\n'
+            'def stuck_here():\n'
+            '    while True:\n'
+            '        time.sleep(0.05)\n'
+            'stuck_here()\n')
+    proc = demo.NodeProcess('hung', [sys.executable, '-c', code], dict(os.environ), tmp_path)
+    deadline = time.monotonic() + 10.0
+    while 'ready' not in proc.text() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    code_out = proc.stop(timeout=1.0)
+    err = capsys.readouterr().err
+    assert 'hung did not exit on SIGINT' in err
+    assert 'stuck_here' in err
+    assert code_out is not None and not proc.alive()

@@ -36,6 +36,7 @@ the rest of the machine.
 """
 import argparse
 import contextlib
+import faulthandler
 import importlib
 import os
 import signal
@@ -319,6 +320,9 @@ def run(make_node: Callable[[], object], args: Optional[List[str]] = None,
         Process exit code (0).
     """
     prog = os.path.basename(sys.argv[0])
+    # SIGUSR1 writes every thread's Python stack to stderr, also while a C call holds the GIL
+    # (demo.NodeProcess.stop asks for it when a node ignores SIGINT)
+    faulthandler.register(signal.SIGUSR1, all_threads=True)
     realtime = set_rt_priority(rt_priority, prog)
     cpus = resolve_cpus(cpus, realtime, cpu_role)
     if cpus:
