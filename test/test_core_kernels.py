@@ -46,6 +46,55 @@ def test_elbow_rate_is_the_scaled_path_speed_over_length():
     np.testing.assert_allclose(out, np.linalg.norm(xd[1:], axis=1) * 0.25 * s, rtol=1e-14)
 
 
+def _braking_speed(e, J, qdd_max, gain):
+    """Brute force: the pseudo-inverse capability along e, then K |e| or the braking curve."""
+    w = np.linalg.pinv(J) @ (e / np.linalg.norm(e))
+    acc = np.min(qdd_max / np.abs(w))
+    e0 = acc / gain ** 2
+    norm = np.linalg.norm(e)
+    return gain * norm if norm <= e0 else np.sqrt(2.0 * acc * (norm - 0.5 * e0))
+
+
+def test_braking_correction_is_linear_then_on_the_braking_curve():
+    rng = np.random.default_rng(4)
+    J, qdd_max, gain = rng.normal(size=(3, N)), CFG.robot.qdd_max, 200.0
+    direction = rng.normal(size=3)
+    direction /= np.linalg.norm(direction)
+    for size in (1e-6, 1e-4, 1e-3, 2.5e-2, 0.3):
+        e = size * direction
+        v = e.copy()
+        k_eff = kernels.braking_correction(v, J, qdd_max, gain)
+        np.testing.assert_allclose(np.linalg.norm(v), _braking_speed(e, J, qdd_max, gain),
+                                   rtol=1e-10)
+        np.testing.assert_allclose(v, k_eff * e, rtol=1e-12)      # along e
+        assert k_eff <= gain
+    assert kernels.braking_correction(1e-6 * direction, J, qdd_max, gain) == gain
+    # C1 where the curve takes over: value and slope continuous at e0
+    w = np.linalg.pinv(J) @ direction
+    e0 = np.min(qdd_max / np.abs(w)) / gain ** 2
+    speeds = []
+    for size in (e0 * (1 - 1e-6), e0, e0 * (1 + 1e-6)):
+        v = size * direction
+        kernels.braking_correction(v, J, qdd_max, gain)
+        speeds.append(np.linalg.norm(v))
+    np.testing.assert_allclose(np.diff(speeds) / (1e-6 * e0), gain, rtol=1e-4)
+    # 25 mm off the path (the rounded square's corner): K e_c = 5 m/s, the curve 1-2 m/s
+    v = 2.5e-2 * direction
+    kernels.braking_correction(v, J, qdd_max, gain)
+    assert np.linalg.norm(v) < 0.5 * gain * 2.5e-2
+
+
+def test_braking_correction_keeps_k_where_j_is_singular_or_e_is_zero():
+    J = np.zeros((3, N))
+    J[0, 0] = 1.0                                     # rank 1
+    e = np.array([0.1, 0.0, 0.0])
+    assert kernels.braking_correction(e, J, CFG.robot.qdd_max, 200.0) == 200.0
+    np.testing.assert_allclose(e, [20.0, 0.0, 0.0])
+    zero = np.zeros(3)
+    assert kernels.braking_correction(zero, np.eye(3, N), CFG.robot.qdd_max, 200.0) == 200.0
+    np.testing.assert_array_equal(zero, 0.0)
+
+
 def test_advance_integrates_clips_and_measures_the_limit_excess():
     rng = np.random.default_rng(4)
     integ = Integrator(2, 1e-3)

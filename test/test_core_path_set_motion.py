@@ -71,3 +71,21 @@ def test_fast_x2_does_not_crawl(kin, formulation):
     assert ctl.done, 'X2 at 0.8 s must finish within 6 s'
     assert np.mean(s_task) > 0.3
     assert outrun <= 1e-6
+
+
+def test_weighted_recovers_from_a_corner_without_swinging(kin):
+    """The rounded square at 1.2 s (weighted) leaves the path at each corner by 2-3 cm.
+
+    With K e_c of (19) the correction then asked up to 7.7 m/s, which the joints could not
+    brake from, and the TCP swung through the path (measured: e_max 5.1e-2 m, e_mean
+    8.8e-3 m). On the braking curve (controller.BRAKING_CORRECTION): 2.9e-2 m, 1.8e-3 m.
+    """
+    cfg = CFG.with_ik(formulation='weighted')
+    path, t_tot = PATHS['square'].path, 1.2
+    ctl = make_controller(kin, cfg.robot, cfg.ik, cfg.solver)
+    q0 = static_ik(kin, cfg.robot, path.start)
+    log = run_closed_loop(ctl, Trajectory(path, t_tot), q0, t_max=12.0 * t_tot + 1.0)
+    assert ctl.done
+    e = distance_to_path(path, log.tcp)
+    assert e.max() <= 3.5e-2
+    assert e.mean() <= 3e-3

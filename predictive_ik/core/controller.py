@@ -52,6 +52,11 @@ PREDICTED_CORRECTION = True
 #: later, and with the nominal preview those instants aimed at path points up to (1 - s) tau_i
 #: ahead: X1 at 2 s kept s_mean at 0.37 (docs/deviations.md).
 JERK_SCALED_PREVIEW = True
+#: The CLIK term of (19) on the braking curve: K e_c while the TCP could brake from K |e_c| over
+#: |e_c| within the joints' acceleration bounds, sqrt(2 a |e_c|) beyond (kernels.
+#: braking_correction). (19) assumes the inner loop follows the correction (Section III-B); a
+#: large error asked speeds it could not brake from, and the TCP swung through the path.
+BRAKING_CORRECTION = True
 #: r = 3: the QP's moves in the units of the acceleration step of one period, x = T u
 #: [rad/s^2] (PredictiveQP's move_unit), the same problem. In jerk units the moves' Hessian
 #: entries were 1e-4 to 10 against 1e7 for s, and DAQP stopped at its iteration limit on 21
@@ -105,6 +110,8 @@ class PredictiveIK:
 
     #: bound the applied move's rate (MOVE_RATE); the local method keeps the paper's baseline
     bounds_move_rate = MOVE_RATE
+    #: the CLIK term on the braking curve (BRAKING_CORRECTION); the local method keeps K e_c
+    brakes_correction = True
 
     def __init__(self, kin, robot: RobotConfig, ik: IKConfig, solver: SolverConfig,
                  instants=None):
@@ -171,6 +178,8 @@ class PredictiveIK:
         self._u = np.zeros(n)
         self._z_next = np.zeros((n, r))
         self._u_lo, self._u_hi = self.limits.lower[r], self.limits.upper[r]
+        self._qdd_max = np.ascontiguousarray(self.limits.upper[2])
+        self._braking = BRAKING_CORRECTION and self.brakes_correction
         #: r = 2: the applied acceleration moves by at most qddd_max T a tick (MOVE_RATE)
         self.move_rate = move_rate and r == 2    # the rate box; r = 3 bounds the jerk itself
         self._first_move = move_rate
@@ -379,9 +388,17 @@ class PredictiveIK:
         np.subtract(self._xdes[0], x_now, out=self._ec[:3])
         if m == 6:
             self._ec[3:] = rotation_error(self.R_des, kin.R[0])
-        self._ec *= self.cfg.clik_gain
+        gain = self.cfg.clik_gain
+        if self._braking:
+            J0 = kin.J[0] if self._predicted_correction else kin.J[1]
+            gain = kernels.braking_correction(self._ec[:3], J0[:3], self._qdd_max, gain)
+            if m == 6:
+                kernels.braking_correction(self._ec[3:], J0[3:6], self._qdd_max,
+                                           self.cfg.clik_gain)
+        else:
+            self._ec *= gain
         if self._predicted_correction:
-            kernels.predicted_correction(self._ec, self.cfg.clik_gain, self._tau,
+            kernels.predicted_correction(self._ec, gain, self._tau,
                                          self._xd_des[0], self.cmd.s, kin.J[0], self.z[:, 1],
                                          self._ec_tau)
         if self.cfg.secondary_task == 'elbow_height':

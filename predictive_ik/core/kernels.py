@@ -300,3 +300,57 @@ def predicted_correction(ec_gain, gain, tau, xd0, s, J0, qd0, out):
             rate += s * xd0[a]
         for i in range(tau.shape[0]):
             out[i, a] = ec_gain[a] + gain * tau[i] * rate
+
+
+@njit(**JIT)
+def braking_correction(e, J, qdd_max, gain):
+    """Write K_eff e over e in place, the CLIK term of (19) that the joints can brake from.
+
+    a = min_j qdd_max_j / |w_j|, w = J^T (J J^T)^-1 e/|e|: the TCP acceleration along e that
+    the pseudo-inverse move gives within the joints' acceleration bounds [m/s^2]. With
+    e_0 = a / K^2 the correction speed is the braking curve, C1 at e_0:
+
+        |v_c| = K |e|                     for |e| <= e_0
+        |v_c| = sqrt(2 a (|e| - e_0 / 2))  beyond,
+
+    so that the correction never asks a speed from which the TCP cannot stop on the path.
+
+    Args:
+        e: (3,) error e_c [m] (or rad), overwritten with v_c [m/s]; J: (3, n) its Jacobian rows.
+        qdd_max: (n,) acceleration bounds [rad/s^2]; gain: K [1/s].
+    Returns:
+        K_eff = |v_c| / |e| [1/s] (K when |e| = 0 or J J^T is singular).
+    """
+    norm = np.sqrt(e[0] * e[0] + e[1] * e[1] + e[2] * e[2])
+    n = J.shape[1]
+    a00 = a01 = a02 = a11 = a12 = a22 = 0.0
+    for j in range(n):
+        x, y, z = J[0, j], J[1, j], J[2, j]
+        a00 += x * x
+        a01 += x * y
+        a02 += x * z
+        a11 += y * y
+        a12 += y * z
+        a22 += z * z
+    # adjugate of the symmetric J J^T
+    c00, c01, c02 = a11 * a22 - a12 * a12, a02 * a12 - a01 * a22, a01 * a12 - a02 * a11
+    c11, c12, c22 = a00 * a22 - a02 * a02, a01 * a02 - a00 * a12, a00 * a11 - a01 * a01
+    det = a00 * c00 + a01 * c01 + a02 * c02
+    trace = a00 + a11 + a22
+    k_eff = gain
+    if norm > 0.0 and det > 1e-12 * trace * trace * trace:
+        d0, d1, d2 = e[0] / (norm * det), e[1] / (norm * det), e[2] / (norm * det)
+        y0 = c00 * d0 + c01 * d1 + c02 * d2      # (J J^T)^-1 e / |e|
+        y1 = c01 * d0 + c11 * d1 + c12 * d2
+        y2 = c02 * d0 + c12 * d1 + c22 * d2
+        acc_max = np.inf
+        for j in range(n):
+            w = abs(J[0, j] * y0 + J[1, j] * y1 + J[2, j] * y2)
+            if w * acc_max > qdd_max[j]:
+                acc_max = qdd_max[j] / w
+        e0 = acc_max / (gain * gain)
+        if norm > e0:
+            k_eff = np.sqrt(2.0 * acc_max * (norm - 0.5 * e0)) / norm
+    for a in range(3):
+        e[a] *= k_eff
+    return k_eff

@@ -13,6 +13,8 @@ class LocalIK(PredictiveIK):
 
     #: the paper's baseline as published: no bound on the move's rate
     bounds_move_rate = False
+    #: nor the braking curve of the CLIK term: K e_c as (19)
+    brakes_correction = False
 
     def __init__(self, kin, robot: RobotConfig, ik: IKConfig, solver: SolverConfig):
         super().__init__(kin, robot, ik, solver, instants=[ik.period])
