@@ -46,7 +46,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help='override ik config fields of every run (also the local method)')
     p.add_argument('--config', default=None, metavar='FILE', help='package config file')
     p.add_argument('--t-max', type=float, default=None, metavar='S',
-                   help='cut every run at S simulated seconds (default 12 T_tot + 1)')
+                   help='cut every run at S simulated seconds (default 20 T_tot + 2)')
     p.add_argument('--out', default='out/pathset', metavar='DIR', help='output folder')
     return p
 

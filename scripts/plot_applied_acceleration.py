@@ -35,7 +35,7 @@ def run(path_name: str, t_tot: float, config_file=None) -> dict:
     for form in FORMULATIONS:
         c = cfg.with_ik(formulation=form)
         ctl = make_controller(kin, c.robot, c.ik, c.solver)
-        log = run_closed_loop(ctl, Trajectory(path, t_tot), q0, t_max=12.0 * t_tot + 1.0)
+        log = run_closed_loop(ctl, Trajectory(path, t_tot), q0)
         out[form] = log.qdd
     return out
 

@@ -35,8 +35,12 @@ class RunLog:
 
 
 def default_t_max(t_tot: float) -> float:
-    """Time allowed for a run: a scaled trajectory may take about 10 T_tot (s_mean ~ 0.1)."""
-    return 12.0 * t_tot + 1.0
+    """Time allowed for a run [s]: 20 T_tot + 2, a timing law scaled to s_mean 0.05, settled.
+
+    A timing law scaled to s_mean takes T_tot / s_mean; Table I's fastest rows have s_mean 0.08
+    in the paper, and 12 T_tot + 1 cut a run of s_mean 0.071 that came to rest after 7 s.
+    """
+    return 20.0 * t_tot + 2.0
 
 
 class IdealPlant:

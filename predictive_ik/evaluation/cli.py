@@ -56,7 +56,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help='run the Fig. 2a-d cases (local vs p = 3, nominal, MuJoCo plant) and '
                         'write Table II')
     p.add_argument('--t-max', type=float, default=None, metavar='S',
-                   help='cut every run at S simulated seconds (default 12 T_tot + 1)')
+                   help='cut every run at S simulated seconds (default 20 T_tot + 2)')
     p.add_argument('--settle', type=float, default=DEFAULT_SETTLE, metavar='S',
                    help='time simulated after the end of the task [s]')
     p.add_argument('--end', choices=ENDS, default=DEFAULT_END,
