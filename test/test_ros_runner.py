@@ -5,6 +5,7 @@ ik_node run as processes with ``--executor events`` (their default), as ``ros2 r
 start them, and a probe in this process checks topics, the parameter service, the path worker
 thread, the ``~/stop`` service and a clean exit on SIGINT.
 """
+import contextlib
 import os
 import shutil
 import subprocess
@@ -76,6 +77,61 @@ def test_real_time_by_default_where_permitted():
     assert 'refused' not in err
 
 
+_PROMOTE_SNIPPET = (
+    'import os, threading; from predictive_ik.ros.runner import RT_PRIORITY, normal_priority, '
+    'promote_threads; ev = threading.Event(); ids = {}\n'
+    'def plain(): ids["plain"] = threading.get_native_id(); ev.wait()\n'
+    'def worker(): normal_priority(); ids["worker"] = threading.get_native_id(); ev.wait()\n'
+    'ts = [threading.Thread(target=f) for f in (plain, worker)]; [t.start() for t in ts]\n'
+    'while len(ids) < 2: pass\n'
+    'n = promote_threads(RT_PRIORITY); fifo = lambda t: os.sched_getscheduler(t) == '
+    'os.SCHED_FIFO\n'
+    'print(n, fifo(0), fifo(ids["plain"]), fifo(ids["worker"])); ev.set()')
+
+
+def test_promote_threads_moves_every_thread_but_the_workers():
+    """The node's start runs at normal priority; then all its threads go under SCHED_FIFO."""
+    if os.geteuid() != 0:
+        pytest.skip('needs CAP_SYS_NICE (root) to see real-time granted')
+    result = subprocess.run([sys.executable, '-c', _PROMOTE_SNIPPET], capture_output=True,
+                            text=True, timeout=60)
+    assert result.returncode == 0, result.stderr
+    n, main, plain, worker = result.stdout.split()
+    assert (main, plain, worker) == ('True', 'True', 'False')
+    assert int(n) >= 2
+
+
+_START_SNIPPET = (
+    'import os, rclpy.node; from predictive_ik.ros.runner import RT_PRIORITY, run; seen = []\n'
+    'def make():\n'
+    '    seen.append(os.sched_getscheduler(0) == os.SCHED_FIFO)\n'
+    '    node = rclpy.node.Node("start_probe"); node.done = True; return node\n'
+    'run(make, args=[], rt_priority=RT_PRIORITY)\n'
+    'print(seen[0], os.sched_getscheduler(0) == os.SCHED_FIFO)')
+
+
+@pytest.mark.dds
+def test_the_node_is_built_at_normal_priority_then_spun_under_fifo(tmp_path):
+    if os.geteuid() != 0:
+        pytest.skip('needs CAP_SYS_NICE (root) to see real-time granted')
+    with RosEnv() as env:
+        penv = ros_environment(dict(os.environ, ROS_DOMAIN_ID=str(env.domain_id)),
+                               log_dir=tmp_path / 'ros_log')
+        result = subprocess.run([sys.executable, '-c', _START_SNIPPET], capture_output=True,
+                                text=True, timeout=60, env=penv)
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.split() == ['False', 'True']
+
+
+def _policies(pid):
+    """{thread id: scheduling policy} of a running process."""
+    out = {}
+    for tid in os.listdir(f'/proc/{pid}/task'):
+        with contextlib.suppress(ProcessLookupError, FileNotFoundError):
+            out[int(tid)] = os.sched_getscheduler(int(tid))
+    return out
+
+
 @pytest.mark.skipif(shutil.which('setpriv') is None, reason='needs util-linux setpriv')
 def test_refused_real_time_warns_once_and_runs_normally():
     # a process without CAP_SYS_NICE and with rtprio limit 0: real refusal by the kernel
@@ -128,6 +184,10 @@ def test_nodes_under_the_events_executor(tmp_path):
             assert env.spin_until(lambda: len(cmds) >= MIN_COMMANDS and _state(statuses)
                                   == 'idle', START_TIMEOUT), (procs[1].text(), len(cmds))
             assert len(cmds[-1].positions) == 9
+            if os.geteuid() == 0:        # real time granted: every thread of both nodes
+                for proc in procs:
+                    policies = _policies(proc.proc.pid)
+                    assert set(policies.values()) == {os.SCHED_FIFO}, (proc.name, policies)
 
             client = env.node('client')
             params = client.create_client(SetParameters, f'{ns}/predictive_ik/set_parameters')

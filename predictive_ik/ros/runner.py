@@ -28,11 +28,12 @@ limit), it warns once, naming what to grant, and runs at normal priority; 0 turn
 use two or more (``ik_node`` the last, ``sim_node`` the first); under normal scheduling it
 does not pin (the kernel's load balancing then serves better than a CPU shared with other
 work); ``--cpus LIST`` pins as told, ``--cpus ''`` never. ``--lock-memory`` locks the
-process's pages (``mlockall``; off by default, see docs/realtime.md). All of it happens before
-``rclpy.init`` so that the DDS threads inherit it. Threads doing long background work
-(the IK node's path preparation) call :func:`normal_priority` first. The kernel's real-time
-throttling (``sched_rt_runtime_us``, 95 % by default) keeps a busy FIFO process from starving
-the rest of the machine.
+process's pages (``mlockall``; off by default, see docs/realtime.md). All of it is decided
+before ``rclpy.init``; the start itself runs at normal priority, and every thread (DDS's
+included) is put under SCHED_FIFO once the node and its executor exist. Threads doing long
+background work (the IK node's path preparation) call :func:`normal_priority` first. The
+kernel's real-time throttling (``sched_rt_runtime_us``, 95 % by default) keeps a busy FIFO
+process from starving the rest of the machine.
 """
 import argparse
 import contextlib
@@ -41,6 +42,7 @@ import importlib
 import os
 import signal
 import sys
+import threading
 import time
 from typing import Callable, List, Optional
 
@@ -52,6 +54,8 @@ from rclpy.utilities import remove_ros_args
 
 from predictive_ik.errors import InputError
 
+#: Native ids of the threads that asked to stay under SCHED_OTHER (:func:`normal_priority`).
+_NORMAL_THREADS = set()
 #: Longest wait of one spin_once in main [s]: how quickly ``done`` is noticed.
 SPIN_SLICE = 0.1
 #: Executors offered on the command line (``--executor``).
@@ -141,6 +145,25 @@ def set_rt_priority(priority: int, prog: str = '') -> bool:
     return True
 
 
+def promote_threads(priority: int) -> int:
+    """Put every thread of this process under SCHED_FIFO ``priority``; the number promoted.
+
+    Linux schedules threads, not processes: ``/proc/self/task`` lists them (the DDS threads
+    rclpy.init and the node started, the executor's, the main thread). Threads that asked for
+    :func:`normal_priority` and threads that ended meanwhile are skipped.
+    """
+    param, done = os.sched_param(priority), 0
+    for tid in os.listdir('/proc/self/task'):
+        if int(tid) in _NORMAL_THREADS:
+            continue
+        try:
+            os.sched_setscheduler(int(tid), os.SCHED_FIFO, param)
+            done += 1
+        except ProcessLookupError:
+            pass
+    return done
+
+
 def resolve_cpus(cpus, realtime: bool, role: str) -> List[int]:
     """Return the CPUs to pin to: ``cpus`` as given, or the node's own CPU for "auto".
 
@@ -171,7 +194,15 @@ def lock_memory(prog: str = '') -> bool:
 
 
 def normal_priority() -> None:
-    """Put the calling thread back under SCHED_OTHER (a worker thread of a FIFO process)."""
+    """Put the calling thread under SCHED_OTHER for good (a worker thread of a FIFO process).
+
+    :func:`promote_threads` leaves it there.
+    """
+    _NORMAL_THREADS.add(threading.get_native_id())
+    _scheduling_other()
+
+
+def _scheduling_other() -> None:
     try:
         if os.sched_getscheduler(0) != os.SCHED_OTHER:
             os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
@@ -191,7 +222,7 @@ def normal_priority_scope():
         policy, param = os.sched_getscheduler(0), os.sched_getparam(0)
     except (OSError, AttributeError):
         policy = param = None
-    normal_priority()
+    _scheduling_other()
     try:
         yield
     finally:
@@ -330,6 +361,12 @@ def run(make_node: Callable[[], object], args: Optional[List[str]] = None,
     if lock:
         lock_memory(prog)
     stop = StopFlag().install()
+    # The start (DDS participant, node, controller, executor) runs under SCHED_OTHER, then
+    # every thread is promoted: at FIFO on one pinned CPU a thread spinning during the start
+    # kept the main thread from ever running (ik_node silent for 60 s and deaf to SIGINT,
+    # SIGTERM and the SIGUSR1 dump, 1 start in about 30; docs/realtime.md).
+    if realtime:
+        _scheduling_other()
     rclpy.init(args=sys.argv if args is None else ['prog'] + list(args),
                signal_handler_options=SignalHandlerOptions.NO)
     node = spinner = None
@@ -337,6 +374,8 @@ def run(make_node: Callable[[], object], args: Optional[List[str]] = None,
         node = make_node()
         spinner = make_executor(executor)
         spinner.add_node(node)
+        if realtime:
+            promote_threads(rt_priority)
         while not stop.requested and rclpy.ok() and not getattr(node, 'done', False):
             spinner.spin_once(timeout_sec=SPIN_SLICE)
     except (KeyboardInterrupt, ExternalShutdownException):
