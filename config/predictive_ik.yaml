@@ -22,7 +22,7 @@ predictive_ik:
       period: 0.001               # T [s]
       order: 2                    # r: 1 velocity, 2 acceleration, 3 jerk
       horizon: 0.1                # tau_p [s]
-      instants: 3                 # p = c, placed by (16)
+      instants: 5                 # p = c, placed by (16): 1, 7, 26, 57, 100 ms (motion_quality.md)
       formulation: weighted       # weighted (21): one QP a tick | hierarchical (20): 4 QPs a tick
       weights: [1.0e6, 1.0e3, 10.0]   # lambda_1..3 of (21)
       clik_gain: 200.0            # K = k I of (19) [1/s]

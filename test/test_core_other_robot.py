@@ -48,7 +48,8 @@ def test_three_dof_planar_arm_follows_a_circle(tmp_path):
     cfg = load_config()
     ik = cfg.ik.__class__(**{**cfg.ik.__dict__, 'secondary_task': 'none'})
     ctl = make_controller(kin, robot, ik, cfg.solver)
-    assert ctl.n == 3 and ctl.qp.nv == 3 * 3 + 3
+    p = cfg.ik.instants
+    assert ctl.n == 3 and ctl.qp.nv == 3 * p + p       # c = p moves of n joints, p scalings
     q0 = np.array([0.3, 0.6, 0.6])
     start = kin.tcp(q0)
     path = CirclePath(center=start - [0.1, 0.0, 0.0], radius=0.1, normal=[0, 0, 1],

@@ -45,14 +45,14 @@ def test_path_set_case_finishes_without_chatter(kin, name, t_tot, e_bound, formu
 
 @pytest.mark.parametrize('formulation', ['weighted', 'hierarchical'])
 def test_fast_x2_does_not_crawl(kin, formulation):
-    """X2 perturbed (seed 1) at 0.8 s: the timing law keeps going, and no plan outruns s_1.
+    """X2 perturbed (seed 1) at 0.8 s, p = 3: the timing law keeps going, no plan outruns s_1.
 
     Before the rows s_i <= s_1 (NO_PLANNED_SPEEDUP) the hierarchical form stopped at
     sigma 0.33 with s_1 = 0 for 10 s (s_mean 0.031), the weighted one crawled (s_mean 0.091);
     measured after: 0.424 / 0.399, e_max 1.1e-3 / 5.3e-3 m.
     """
     from predictive_ik.paths import paper_path
-    cfg = CFG.with_ik(formulation=formulation)
+    cfg = CFG.with_ik(formulation=formulation, instants=3)   # where the crawl was measured
     path, t_tot = paper_path('X2', 1), 0.8
     ctl = make_controller(kin, cfg.robot, cfg.ik, cfg.solver)
     qp = ctl.qp
@@ -74,13 +74,13 @@ def test_fast_x2_does_not_crawl(kin, formulation):
 
 
 def test_weighted_recovers_from_a_corner_without_swinging(kin):
-    """The rounded square at 1.2 s (weighted) leaves the path at each corner by 2-3 cm.
+    """The rounded square at 1.2 s (weighted, p = 3) leaves the path at each corner by 2-3 cm.
 
     With K e_c of (19) the correction then asked up to 7.7 m/s, which the joints could not
     brake from, and the TCP swung through the path (measured: e_max 5.1e-2 m, e_mean
     8.8e-3 m). On the braking curve (controller.BRAKING_CORRECTION): 2.9e-2 m, 1.8e-3 m.
     """
-    cfg = CFG.with_ik(formulation='weighted')
+    cfg = CFG.with_ik(formulation='weighted', instants=3)   # p = 5 does not leave the path
     path, t_tot = PATHS['square'].path, 1.2
     ctl = make_controller(kin, cfg.robot, cfg.ik, cfg.solver)
     q0 = static_ik(kin, cfg.robot, path.start)

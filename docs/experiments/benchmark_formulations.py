@@ -501,8 +501,12 @@ def sizes(data: QPData, n_eq: int) -> str:
 
 
 def make_case(ticks: int = DEFAULT_TICKS, start: int = DEFAULT_START):
-    """Set up the shipped controller (default config) on X1, T_tot = 1 s, and its snapshots."""
-    cfg = load_config()
+    """Set up the shipped controller on X1, T_tot = 1 s, and its snapshots.
+
+    At p = 3 (the shipped default is p = 5, docs/motion_quality.md): the
+    figures of docs/solver.md were measured there.
+    """
+    cfg = load_config().with_ik(instants=3)
     kin = default_kinematics(cfg)
     path = path_x1()
     ctl = make_controller(kin, cfg.robot, cfg.ik, cfg.solver)
