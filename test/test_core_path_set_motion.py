@@ -89,3 +89,21 @@ def test_weighted_recovers_from_a_corner_without_swinging(kin):
     e = distance_to_path(path, log.tcp)
     assert e.max() <= 3.5e-2
     assert e.mean() <= 3e-3
+
+
+def test_shipped_instants_see_a_turn_between_26_and_100_ms(kin):
+    """X2 perturbed (seed 2) at 4 s, hierarchical, the shipped p = 5: within the slow limit.
+
+    With p = 3 (1, 26, 100 ms) nothing asked the task between 26 and 100 ms; a turn there was
+    seen at 26 ms, too late, and the TCP left the path by 3.25e-3 m with s_1 = 1. p = 5 has a
+    row at 57 ms: 6.3e-5 m (docs/motion_quality.md, *Five prediction instants by default*).
+    """
+    from predictive_ik.paths import paper_path
+    cfg = CFG.with_ik(formulation='hierarchical')
+    assert cfg.ik.instants == 5
+    path, t_tot = paper_path('X2', 2), 4.0
+    ctl = make_controller(kin, cfg.robot, cfg.ik, cfg.solver)
+    q0 = static_ik(kin, cfg.robot, path.start)
+    log = run_closed_loop(ctl, Trajectory(path, t_tot), q0)
+    assert ctl.done
+    assert distance_to_path(path, log.tcp).max() <= 1e-3
