@@ -1,6 +1,6 @@
 """The sparse state-space QP of docs/experiments/benchmark_formulations.py = the condensed QP.
 
-Three ticks of the shipped controller on X1 (weighted (21), p = 3, r = 2): at random points that
+Three ticks of the shipped controller at p = 3 on X1 (weighted (21), r = 2): at random points that
 meet the dynamics, the sparse residuals, cost and constraint slacks equal the condensed ones, and
 the sparse optimum's (u, s) equals the condensed optimum (DAQP on both, and OSQP at 1e-9 on the
 sparse form as a second solver).
