@@ -180,6 +180,11 @@ class PredictiveIK:
         self._u_lo, self._u_hi = self.limits.lower[r], self.limits.upper[r]
         self._qdd_max = np.ascontiguousarray(self.limits.upper[2])
         self._braking = BRAKING_CORRECTION and self.brakes_correction
+        # (e_c block, its Jacobian rows), views braked apart: position, and orientation for
+        # m = 6; the Jacobian at q0 (r = 3, evaluated there) or at q_hat(tau_1)
+        J_c = kin.J[0] if self._predicted_correction else kin.J[1]
+        self._braked_pos = (self._ec[:3], J_c[:3])
+        self._braked_rot = (self._ec[3:], J_c[3:6]) if self.m == 6 else None
         #: r = 2: the applied acceleration moves by at most qddd_max T a tick (MOVE_RATE)
         self.move_rate = move_rate and r == 2    # the rate box; r = 3 bounds the jerk itself
         self._first_move = move_rate
@@ -390,11 +395,11 @@ class PredictiveIK:
             self._ec[3:] = rotation_error(self.R_des, kin.R[0])
         gain = self.cfg.clik_gain
         if self._braking:
-            J0 = kin.J[0] if self._predicted_correction else kin.J[1]
-            gain = kernels.braking_correction(self._ec[:3], J0[:3], self._qdd_max, gain)
-            if m == 6:
-                kernels.braking_correction(self._ec[3:], J0[3:6], self._qdd_max,
-                                           self.cfg.clik_gain)
+            e_pos, J_pos = self._braked_pos
+            gain = kernels.braking_correction(e_pos, J_pos, self._qdd_max, gain)
+            if self._braked_rot is not None:
+                e_rot, J_rot = self._braked_rot
+                kernels.braking_correction(e_rot, J_rot, self._qdd_max, self.cfg.clik_gain)
         else:
             self._ec *= gain
         if self._predicted_correction:

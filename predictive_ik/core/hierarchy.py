@@ -440,9 +440,9 @@ def add_step(x, NT, off, d, z):
 
 
 @njit(cache=True, nogil=True)
-def finish_level(x, N, off, d, z, lam, kept, m, lam_rows):
+def finish_level(x, NT, off, d, z, lam, kept, m, lam_rows):
     """Add x += N z for the level just solved; keep its multipliers by row of C for next tick."""
-    add_step(x, N, off, d, z)
+    add_step(x, NT, off, d, z)
     lam_rows[:] = 0.0
     for j in range(m):
         lam_rows[kept[j]] = lam[j]
@@ -729,7 +729,6 @@ class NullSpaceHierarchy:
         self.retries = 0
         #: later levels DAQP declared infeasible that went to solve_dual
         self.dual_solves = 0
-        self._level = 0                  # the level being retried
         self._make_tail()
         # compiled (or loaded from numba's disk cache) now, not on the first tick that needs
         # it: measured 11 ms on tick 1220 of X1 1 s (p = 5), the first retry of the run
@@ -791,8 +790,7 @@ class NullSpaceHierarchy:
             z, _, flag, info = self._daqp.solve(H, f, A, hi, lo, sense, dual_start=lam0,
                                                 **DAQP_LEVEL)
             if flag not in (1, 2):
-                self._level = k
-                z, flag, info = self._retry(dim, m, x_out)
+                z, flag, info = self._retry(k, dim, m, x_out)
             if flag not in (1, 2) or not math.isfinite(np.add.reduce(z)):
                 name = self.levels[k]
                 self.failed[name] += 1
@@ -824,8 +822,8 @@ class NullSpaceHierarchy:
                       self._delta4, self._work)
         return self._tail
 
-    def _retry(self, dim: int, m: int, x: np.ndarray):
-        """Solve again a level DAQP declared infeasible (RETRY, then solve_dual).
+    def _retry(self, k: int, dim: int, m: int, x: np.ndarray):
+        """Solve again level k, which DAQP declared infeasible (RETRY, then solve_dual).
 
         DAQP cold, with its proximal iterations, then the Goldfarb-Idnani method
         (core/dual_qp.py) on the same rows, then DAQP with wider bounds. Returns
@@ -847,7 +845,7 @@ class NullSpaceHierarchy:
                                d.l, d.u, self._slack[0], self._screen, self._A, self._hi,
                                self._lo, self._kept, self._lam_zero, self._lam0)
                 self._geom[3] = m
-            H, f, A, hi, lo, sense, _ = self._qp_views(self._level, dim, m)
+            H, f, A, hi, lo, sense, _ = self._qp_views(k, dim, m)
             z, _, flag, info = self._daqp.solve(H, f, A, hi, lo, sense, **DAQP_LEVEL,
                                                 **RETRY[attempt])
             if flag in (1, 2):
