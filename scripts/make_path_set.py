@@ -10,8 +10,13 @@ X1, X2. Every shape is written as points through which the path file's C^2 splin
 adds no visible curvature). Each entry has a fast T_tot (the local method must scale, s < 1)
 and a slow one (s ~ 1), chosen from local-method runs on the nominal paths (see the header).
 
-Usage: ``scripts/make_path_set.py [--out config/path_set.yaml] [--check]``; ``--check`` runs
-the static IK of the evaluation along every path (nominal and perturbed seeds 1-3).
+With ``--holdout`` it writes config/path_set_holdout.yaml instead: shapes the method was never
+tuned on (four more random splines, a tilted circle, a zigzag, a spiral, a path along the
+bottom of the region), made once to check that the shipped configuration generalises
+(docs/motion_quality.md, *Held-out paths*). Tests do not use it, so that it stays held out.
+
+Usage: ``scripts/make_path_set.py [--holdout] [--out FILE] [--check]``; ``--check`` runs the
+static IK of the evaluation along every path (nominal and perturbed seeds 1-3).
 """
 import argparse
 from pathlib import Path
@@ -21,6 +26,7 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
 DEFAULT_OUT = ROOT / 'config' / 'path_set.yaml'
+HOLDOUT_OUT = ROOT / 'config' / 'path_set_holdout.yaml'
 #: Largest distance between consecutive points on curved parts [m].
 SPACING = 0.01
 #: Decimals written [m].
@@ -78,6 +84,49 @@ def helix(center_xy, radius, z0, z1, turns, per_turn=32):
     cx, cy = center_xy
     return np.stack([cx + radius * np.cos(t), cy + radius * np.sin(t),
                      np.linspace(z0, z1, n + 1)], axis=1)
+
+
+def filleted_polyline(center, u, v, corners, radius, spacing=SPACING):
+    """Return an open polyline through corners (in the plane (u, v) about center) [m].
+
+    Every inner corner is rounded by an arc of the given radius, with points every <= spacing.
+    """
+    c, u, v = (np.asarray(a, dtype=float) for a in (center, u, v))
+    P = np.asarray(corners, dtype=float)
+    pts = [tuple(P[0])]
+    for a, b, d in zip(P[:-2], P[1:-1], P[2:]):
+        t0, t1 = (a - b) / np.linalg.norm(a - b), (d - b) / np.linalg.norm(d - b)
+        half = 0.5 * np.arccos(np.clip(t0 @ t1, -1.0, 1.0))      # half the inner angle
+        p_in, p_out = b + t0 * radius / np.tan(half), b + t1 * radius / np.tan(half)
+        centre = b + (t0 + t1) / np.linalg.norm(t0 + t1) * radius / np.sin(half)
+        th0, th1 = (np.arctan2(w[1], w[0]) for w in (p_in - centre, p_out - centre))
+        sweep = (th1 - th0 + np.pi) % (2 * np.pi) - np.pi
+        n = max(2, int(np.ceil(radius * abs(sweep) / spacing)))
+        pts += _segment(pts[-1], p_in, spacing * 5)[1:]
+        pts += [(centre[0] + radius * np.cos(t), centre[1] + radius * np.sin(t))
+                for t in th0 + np.linspace(0.0, sweep, n + 1)[1:]]
+    pts += _segment(pts[-1], P[-1], spacing * 5)[1:]
+    uv = np.array(pts)
+    return c + uv[:, :1] * u + uv[:, 1:] * v
+
+
+def spiral(center, r0, r1, turns, per_turn=48):
+    """Return an Archimedean spiral in the horizontal plane through center, radius r0 -> r1."""
+    n = int(round(turns * per_turn))
+    t = np.linspace(0.0, 2 * np.pi * turns, n + 1)
+    r = np.linspace(r0, r1, n + 1)
+    return np.asarray(center, dtype=float) + np.stack(
+        [r * np.cos(t), r * np.sin(t), np.zeros_like(t)], axis=1)
+
+
+def tilted_circle(center, radius, normal, n=64):
+    """Return one turn of a circle about the unit normal's direction, n intervals."""
+    w = np.asarray(normal, dtype=float) / np.linalg.norm(normal)
+    a = np.cross(w, (0.0, 0.0, 1.0))
+    a /= np.linalg.norm(a)
+    b = np.cross(w, a)
+    t = np.linspace(0.0, 2 * np.pi, n + 1)[:, None]
+    return np.asarray(center, dtype=float) + radius * (np.cos(t) * a + np.sin(t) * b)
 
 
 def random_spline(seed, n=8, low=(0.05, -0.55, 1.05), high=(0.55, 0.15, 1.55),
@@ -141,6 +190,40 @@ def entries():
     ]
 
 
+def holdout_entries():
+    """Return the held-out set, as entries(): shapes of other kinds and other seeds.
+
+    T_tot: 1 s fast and 3 s slow for all (local method, nominal: s_mean 0.43-0.63 at 1 s,
+    0.94-1.0 at 3 s), the tilted circle 0.5 s fast (its 1 s gives s_mean 0.95). Random spline
+    seed 4 is skipped: its draw does not end (the turn and step rules reject every point).
+    """
+    h = 0.5 ** 0.5
+    splines = [(f'spline{k}', f'random smooth spline, 8 points (seed {k})', random_spline(k),
+                (1.0, 3.0), 'points') for k in (3, 5, 6, 7)]
+    return splines + [
+        ('tilted_circle', 'circle of radius 0.2 m about (1, 1, 1) through (0.3, -0.25, 1.3)',
+         tilted_circle((0.3, -0.25, 1.3), 0.2, (1, 1, 1)), (0.5, 3.0), 'shift'),
+        ('zigzag', 'zigzag of four 0.34 m strokes in the plane x = 0.3, corners rounded to '
+         '0.02 m', filleted_polyline((0.3, -0.25, 1.3), (0, 1, 0), (0, 0, 1),
+                                     [(-0.3, -0.15), (-0.15, 0.15), (0.0, -0.15),
+                                      (0.15, 0.15), (0.3, -0.15)], 0.02), (1.0, 3.0), 'shift'),
+        ('spiral', 'spiral at z = 1.25 m, radius 0.04 -> 0.24 m in 2 turns',
+         spiral((0.3, -0.25, 1.25), 0.04, 0.24, 2), (1.0, 3.0), 'shift'),
+        ('bottom', 'rounded rectangle 0.45 x 0.3 m at the bottom of the region, z = 1.05 m: '
+         'the arm stretched down',
+         rounded_rectangle((0.3, -0.2, 1.05), (h, -h, 0), (h, h, 0), 0.45, 0.3, 0.06),
+         (1.0, 3.0), 'shift'),
+    ]
+
+
+HOLDOUT_HEADER = """\
+# Held-out paths (issue 13): generated by scripts/make_path_set.py --holdout (do not edit by
+# hand). Shapes that the method was never tuned on, kept out of the tests; the format and keys
+# are those of config/path_set.yaml. Run: scripts/evaluate_pathset.py --path-file
+# config/path_set_holdout.yaml (docs/motion_quality.md, Held-out paths).
+paths:
+"""
+
 HEADER = """\
 # The evaluation's path set (issue 13): generated by scripts/make_path_set.py (do not edit by
 # hand; change the script and re-run it). Format: predictive_ik/paths/path_file.py, plus the
@@ -181,26 +264,31 @@ PAPER = """\
 """
 
 
-def render() -> str:
-    """Return the YAML text of the path set."""
-    out = [HEADER]
-    for name, comment, pts, t_tot, pert in entries():
+def render(holdout: bool = False) -> str:
+    """Return the YAML text of the path set (or of the held-out set)."""
+    out = [HOLDOUT_HEADER if holdout else HEADER]
+    for name, comment, pts, t_tot, pert in (holdout_entries() if holdout else entries()):
         out.append(f'  # {comment}\n')
         out.append(f'  - name: {name}\n    kind: points\n')
         out.append(f'    t_tot: [{", ".join(f"{t:g}" for t in t_tot)}]\n')
         out.append(f'    perturbation: {pert}\n')
         out.append(f'    points: {_points_yaml(pts)}\n')
-    out.append(PAPER)
+    if not holdout:
+        out.append(PAPER)
     return ''.join(out)
 
 
 def main(argv=None) -> int:
     """Write the file; with --check, report the static-IK reach of every path."""
     p = argparse.ArgumentParser(description=__doc__.split('\n')[0])
-    p.add_argument('--out', default=str(DEFAULT_OUT))
+    p.add_argument('--holdout', action='store_true', help='write the held-out set')
+    p.add_argument('--out', default=None, help='output file (default: config/path_set.yaml, '
+                   'or config/path_set_holdout.yaml with --holdout)')
     p.add_argument('--check', action='store_true', help='static IK along every path')
     args = p.parse_args(argv)
-    Path(args.out).write_text(render())
+    if args.out is None:
+        args.out = str(HOLDOUT_OUT if args.holdout else DEFAULT_OUT)
+    Path(args.out).write_text(render(args.holdout))
     print(f'wrote {args.out}')
     if args.check:
         from predictive_ik.evaluation.reachability import check_path_file

@@ -6,7 +6,7 @@ import pytest
 import yaml
 
 from predictive_ik import load_config
-from predictive_ik.config import PACKAGE_DIR
+from predictive_ik.config import config_file, PACKAGE_DIR
 from predictive_ik.evaluation.experiment import (load_eval_path_file, PERTURBATIONS,
                                                  perturbed_case)
 from predictive_ik.evaluation.pathset import path_set_file
@@ -26,12 +26,28 @@ def cases():
     return load_eval_path_file(path_set_file())
 
 
-def test_file_is_the_generators_output():
+def _generator():
     spec = importlib.util.spec_from_file_location(
         'make_path_set', PACKAGE_DIR.parent / 'scripts' / 'make_path_set.py')
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
-    assert mod.render() == path_set_file().read_text()
+    return mod
+
+
+def test_file_is_the_generators_output():
+    assert _generator().render() == path_set_file().read_text()
+
+
+def test_holdout_file_is_the_generators_output_and_parses():
+    """The held-out set (never run by the tests, so never tuned on) is well formed."""
+    holdout = config_file('path_set_holdout.yaml')
+    assert _generator().render(holdout=True) == holdout.read_text()
+    cases = load_eval_path_file(holdout)
+    assert not set(cases) & set(SHAPES)
+    for name, case in cases.items():
+        assert len(case.t_tot) == 2 and case.t_tot[0] < case.t_tot[1], name
+        pts = case.path.points(np.linspace(0.0, case.path.length, 200))
+        assert np.all(pts >= LOW - 1e-9) and np.all(pts <= HIGH + 1e-9), name
 
 
 def test_every_entry_parses_with_a_fast_and_a_slow_t_tot(cases, tmp_path):
