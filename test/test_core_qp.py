@@ -274,3 +274,24 @@ def test_first_move_ramp_bound_against_brute_force():
             step = grid[1] - grid[0]
             assert abs(grid[ok].max() - top[j]) <= 2 * step, (order, j)
             assert abs(grid[ok].min() - bot[j]) <= 2 * step, (order, j)
+
+
+@pytest.mark.parametrize('damps_elbow', [True, False])
+def test_w4_velocity_rows_damp_the_velocity_beyond_the_elbow_request(damps_elbow):
+    """w4's velocity rows are sqrt(share) (qd(tau_i) - qd_e,i), against brute force.
+
+    qd_e,i = Je_i rate_i / |Je_i|^2 is the least-norm move of the elbow request, 0 when w4
+    damps the elbow's move too.
+    """
+    rng = np.random.default_rng(11)
+    qp = make_qp()
+    qp.damps_elbow = damps_elbow
+    z, J, v, ec, Je, rate = tick_data(rng, qp)
+    qp.update(z, J, v, ec, Je, rate)
+    x = rng.normal(size=qp.nv)
+    u = x[:qp.nu].reshape(qp.c, N)
+    qd = brute_force_states(2, z, u, qp.h.tau)[:, :, 1]
+    qd_e = np.zeros_like(qd) if damps_elbow else Je * (rate / np.sum(Je ** 2, axis=1))[:, None]
+    rows = slice(qp._vel_row0, qp._vel_row0 + qp.p * N)
+    np.testing.assert_allclose((qp.R[rows] @ x - qp.b[rows]).reshape(qp.p, N),
+                               qp._sqrt_vel * (qd - qd_e), atol=1e-10)

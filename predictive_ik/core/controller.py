@@ -57,6 +57,11 @@ JERK_SCALED_PREVIEW = True
 #: braking_correction). (19) assumes the inner loop follows the correction (Section III-B); a
 #: large error asked speeds it could not brake from, and the TCP swung through the path.
 BRAKING_CORRECTION = True
+#: w4 damps the joint velocity beyond the elbow level's own move, ||qd - qd_e||^2, not the
+#: whole of it: with ||qd||^2 (weight 1 against lambda_3 = 10) the weighted form's elbow rose
+#: at about half of its requested rate while the path ran (issue 13's suspect, measured in
+#: docs/motion_quality.md). After the path the request is 0, and w4 stops self-motion as before.
+FREE_ELBOW_MOVE = True
 #: r = 3: the QP's moves in the units of the acceleration step of one period, x = T u
 #: [rad/s^2] (PredictiveQP's move_unit), the same problem. In jerk units the moves' Hessian
 #: entries were 1e-4 to 10 against 1e7 for s, and DAQP stopped at its iteration limit on 21
@@ -112,6 +117,8 @@ class PredictiveIK:
     bounds_move_rate = MOVE_RATE
     #: the CLIK term on the braking curve (BRAKING_CORRECTION); the local method keeps K e_c
     brakes_correction = True
+    #: w4 leaves the elbow's move undamped (FREE_ELBOW_MOVE); the local method damps it all
+    frees_elbow = True
 
     def __init__(self, kin, robot: RobotConfig, ik: IKConfig, solver: SolverConfig,
                  instants=None):
@@ -131,6 +138,7 @@ class PredictiveIK:
         self.qp = PredictiveQP(self.horizon, self.limits, self.m, ik.secondary_task,
                                clik_scaled=ik.clik_scaled, move_rate=move_rate,
                                move_unit=move_unit)
+        self.qp.damps_elbow = not (FREE_ELBOW_MOVE and self.frees_elbow)
         self._move_scale = 1.0 / move_unit
         p, n, r = self.horizon.p, self.n, ik.order
         if getattr(kin, 'max_batch', p + 1) < p + 1:

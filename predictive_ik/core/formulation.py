@@ -87,6 +87,9 @@ class PredictiveQP:
         self.nv = self.nu + p
         self.secondary = secondary
         self.clik_scaled = clik_scaled
+        #: w4's velocity part is ||qd(tau)||^2 (True), or ||qd(tau) - qd_e(tau)||^2 with qd_e
+        #: the least-norm joint velocity of the elbow level's request (kernels.fill_residuals)
+        self.damps_elbow = True
         self._vel_share = JERK_VELOCITY_SHARE if r == 3 else VELOCITY_SHARE
         eye = np.eye(n)
         # Scalar matrices of the derivative d at the instants (d = r is the held input).
@@ -307,7 +310,8 @@ class PredictiveQP:
         kernels.fill_residuals(self.R, self.b, self.F1s, self.L1s, z0, J, v, e_c_gain,
                                self.clik_scaled, Je_z, elbow_rate,
                                self.level_rows['secondary'].start if elbow else -1,
-                               self._vel_row0, self._sqrt_vel, self.nu, self._neg_qd_free)
+                               self._vel_row0, self._sqrt_vel, self.nu, self._neg_qd_free,
+                               self.damps_elbow)
         if self.secondary == 'joint_range':
             np.matmul(self.Ls[0], z0.T, out=self._free[0])
             np.subtract(self._mid, self._free[0], out=self._b3v)

@@ -41,7 +41,7 @@ def predict_configurations(Ls0, z, half_F0, plan, plan_prev, Q):
 
 @njit(**JIT)
 def fill_residuals(R, b, F1s, L1s, z, J, v, ec, clik_scaled, Je_z, elbow_rate, elbow_row0,
-                   vel_row0, sqrt_vel, nu, qd_free):
+                   vel_row0, sqrt_vel, nu, qd_free, damp_elbow):
     """Write the tick's values of w1 (18)-(19), the elbow level w3 and w4's velocity targets.
 
     With qd_free[i] = L1s[i] z' (the free velocity at tau_i) and the moves u (c n) in x:
@@ -52,7 +52,9 @@ def fill_residuals(R, b, F1s, L1s, z, J, v, ec, clik_scaled, Je_z, elbow_rate, e
                          for all, (19))
         w3 rows (elbow_row0 >= 0): R = F1s[i, c] Je_z[i] over u_c,
                          b = -Je_z[i] qd_free[i] + elbow_rate[i]
-        w4 rows vel_row0 + i n + j (r >= 2): b = -sqrt_vel qd_free[i, j]
+        w4 rows vel_row0 + i n + j (r >= 2): b = sqrt_vel (qd_e[i, j] - qd_free[i, j]), with
+                         qd_e[i] = Je_z[i] elbow_rate[i] / |Je_z[i]|^2 the least-norm velocity
+                         of the elbow's request (elbow level, damp_elbow False), else 0
 
     Args:
         R, b: the stacked residual (rows x nv) and its target; other entries are left as set.
@@ -102,8 +104,15 @@ def fill_residuals(R, b, F1s, L1s, z, J, v, ec, clik_scaled, Je_z, elbow_rate, e
             b[row] = elbow_rate[i] - acc
     if r >= 2:
         for i in range(p):
+            gain = 0.0
+            if elbow_row0 >= 0 and not damp_elbow:
+                nrm2 = 0.0
+                for j in range(n):
+                    nrm2 += Je_z[i, j] * Je_z[i, j]
+                if nrm2 > 1e-12:
+                    gain = elbow_rate[i] / nrm2
             for j in range(n):
-                b[vel_row0 + i * n + j] = -sqrt_vel * qd_free[i, j]
+                b[vel_row0 + i * n + j] = sqrt_vel * (gain * Je_z[i, j] - qd_free[i, j])
 
 
 @njit(**JIT)

@@ -15,6 +15,8 @@ class LocalIK(PredictiveIK):
     bounds_move_rate = False
     #: nor the braking curve of the CLIK term: K e_c as (19)
     brakes_correction = False
+    #: and w4 damps every joint velocity, the elbow's move included
+    frees_elbow = False
 
     def __init__(self, kin, robot: RobotConfig, ik: IKConfig, solver: SolverConfig):
         super().__init__(kin, robot, ik, solver, instants=[ik.period])
