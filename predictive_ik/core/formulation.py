@@ -266,7 +266,9 @@ class PredictiveQP:
     def smoothing_rows(self):
         """Return the last level w4 (its velocity targets b4 are set per tick, see update).
 
-            w4 = VELOCITY_SHARE ||qd(tau)||^2 + MIN_NORM_SHARE ||[u; s - 1]||^2
+            w4 = VELOCITY_SHARE ||qd(tau) - qd_e(tau)||^2 + MIN_NORM_SHARE ||[u; s - 1]||^2
+
+        qd_e is the least-norm move of the elbow request, or 0 (``damps_elbow``, update).
 
         At r >= 2 an input-norm term alone leaves null-space velocity undamped (self-motion
         goes on at constant speed and eats the velocity bounds), so the predicted joint
