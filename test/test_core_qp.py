@@ -280,18 +280,23 @@ def test_first_move_ramp_bound_against_brute_force():
 def test_w4_velocity_rows_damp_the_velocity_beyond_the_elbow_request(damps_elbow):
     """w4's velocity rows are sqrt(share) (qd(tau_i) - qd_e,i), against brute force.
 
-    qd_e,i = Je_i rate_i / |Je_i|^2 is the least-norm move of the elbow request, 0 when w4
-    damps the elbow's move too.
+    qd_e,i = Je_i rate_i / |Je_i|^2 is the least-norm move of the elbow request, scaled into
+    the velocity bounds (instant 1: Je near singular), and 0 when w4 damps the elbow too.
     """
     rng = np.random.default_rng(11)
     qp = make_qp()
     qp.damps_elbow = damps_elbow
     z, J, v, ec, Je, rate = tick_data(rng, qp)
+    Je[0] *= 1e-3
     qp.update(z, J, v, ec, Je, rate)
     x = rng.normal(size=qp.nv)
     u = x[:qp.nu].reshape(qp.c, N)
     qd = brute_force_states(2, z, u, qp.h.tau)[:, :, 1]
-    qd_e = np.zeros_like(qd) if damps_elbow else Je * (rate / np.sum(Je ** 2, axis=1))[:, None]
+    qd_e = Je * (rate / np.sum(Je ** 2, axis=1))[:, None]
+    over = np.max(np.abs(qd_e) / LIMITS.upper[1], axis=1)
+    assert over[0] > 1.0 and np.all(over[1:] < 1.0)     # the cap acts at instant 1 only
+    qd_e /= np.maximum(over, 1.0)[:, None]
+    qd_e *= not damps_elbow
     rows = slice(qp._vel_row0, qp._vel_row0 + qp.p * N)
     np.testing.assert_allclose((qp.R[rows] @ x - qp.b[rows]).reshape(qp.p, N),
                                qp._sqrt_vel * (qd - qd_e), atol=1e-10)

@@ -90,6 +90,7 @@ class PredictiveQP:
         #: w4's velocity part is ||qd(tau)||^2 (True), or ||qd(tau) - qd_e(tau)||^2 with qd_e
         #: the least-norm joint velocity of the elbow level's request (kernels.fill_residuals)
         self.damps_elbow = True
+        self._qd_max = np.ascontiguousarray(limits.upper[1])
         self._vel_share = JERK_VELOCITY_SHARE if r == 3 else VELOCITY_SHARE
         eye = np.eye(n)
         # Scalar matrices of the derivative d at the instants (d = r is the held input).
@@ -313,7 +314,7 @@ class PredictiveQP:
                                self.clik_scaled, Je_z, elbow_rate,
                                self.level_rows['secondary'].start if elbow else -1,
                                self._vel_row0, self._sqrt_vel, self.nu, self._neg_qd_free,
-                               self.damps_elbow)
+                               self.damps_elbow, self._qd_max)
         if self.secondary == 'joint_range':
             np.matmul(self.Ls[0], z0.T, out=self._free[0])
             np.subtract(self._mid, self._free[0], out=self._b3v)

@@ -41,7 +41,7 @@ def predict_configurations(Ls0, z, half_F0, plan, plan_prev, Q):
 
 @njit(**JIT)
 def fill_residuals(R, b, F1s, L1s, z, J, v, ec, clik_scaled, Je_z, elbow_rate, elbow_row0,
-                   vel_row0, sqrt_vel, nu, qd_free, damp_elbow):
+                   vel_row0, sqrt_vel, nu, qd_free, damp_elbow, qd_max):
     """Write the tick's values of w1 (18)-(19), the elbow level w3 and w4's velocity targets.
 
     With qd_free[i] = L1s[i] z' (the free velocity at tau_i) and the moves u (c n) in x:
@@ -54,7 +54,9 @@ def fill_residuals(R, b, F1s, L1s, z, J, v, ec, clik_scaled, Je_z, elbow_rate, e
                          b = -Je_z[i] qd_free[i] + elbow_rate[i]
         w4 rows vel_row0 + i n + j (r >= 2): b = sqrt_vel (qd_e[i, j] - qd_free[i, j]), with
                          qd_e[i] = Je_z[i] elbow_rate[i] / |Je_z[i]|^2 the least-norm velocity
-                         of the elbow's request (elbow level, damp_elbow False), else 0
+                         of the elbow's request (elbow level, damp_elbow False), else 0;
+                         scaled down to lie within qd_max (near an elbow singularity,
+                         |Je_z| -> 0, the request is not one the joints can meet)
 
     Args:
         R, b: the stacked residual (rows x nv) and its target; other entries are left as set.
@@ -64,6 +66,7 @@ def fill_residuals(R, b, F1s, L1s, z, J, v, ec, clik_scaled, Je_z, elbow_rate, e
             ec: (p, m) or (1, m) K e_c [m/s].
         Je_z: (p, n) elbow-z Jacobian rows; elbow_rate: (p,) desired elbow z speed [m/s].
         nu: number of move variables c n; qd_free: (p, n) work array.
+        damp_elbow: w4 damps the elbow's move too (qd_e = 0); qd_max: (n,) velocity bounds.
     """
     p, c = F1s.shape
     m, n = J.shape[1], J.shape[2]
@@ -111,6 +114,11 @@ def fill_residuals(R, b, F1s, L1s, z, J, v, ec, clik_scaled, Je_z, elbow_rate, e
                     nrm2 += Je_z[i, j] * Je_z[i, j]
                 if nrm2 > 1e-12:
                     gain = elbow_rate[i] / nrm2
+                    worst = 0.0
+                    for j in range(n):
+                        worst = max(worst, abs(gain * Je_z[i, j]) / qd_max[j])
+                    if worst > 1.0:
+                        gain /= worst
             for j in range(n):
                 b[vel_row0 + i * n + j] = sqrt_vel * (gain * Je_z[i, j] - qd_free[i, j])
 
