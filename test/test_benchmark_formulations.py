@@ -83,9 +83,10 @@ def test_dynamics_match_horizon(case):
 def test_same_optimum(case):
     """Both forms have one optimum; the sparse one is certified on its own active set.
 
-    OSQP at 1e-9 is a second solver where it converges. Measured: since w4 targets the elbow's
-    move (6f4bdf0) it reaches its 100000 iterations on the second snapshot (tick 101), 12
-    rad/s^2 off, while DAQP's optimum passes the certificate; two of the three must converge.
+    OSQP at 1e-9 is a second solver where it converges; two of the three must. Measured: with
+    w4's elbow target uncapped (6f4bdf0) it reached its 100000 iterations on the second
+    snapshot (tick 101), 12 rad/s^2 off, while DAQP's optimum passed the certificate; with the
+    cap (49a3996) it converges on all three in 5200-15000 iterations.
     """
     bf, cfg, ctl, snaps = case
     osqp_solved = 0
