@@ -284,8 +284,8 @@ def test_w4_velocity_rows_damp_the_velocity_beyond_the_elbow_request(damps_elbow
     the velocity bounds (instant 1: Je near singular), and 0 when w4 damps the elbow too.
     """
     rng = np.random.default_rng(11)
-    qp = make_qp()
-    qp.damps_elbow = damps_elbow
+    h = make_horizon(2, parabolic_instants(3, 0.1, T))
+    qp = PredictiveQP(h, LIMITS, 3, 'elbow_height', damps_elbow=damps_elbow)
     z, J, v, ec, Je, rate = tick_data(rng, qp)
     Je[0] *= 1e-3
     qp.update(z, J, v, ec, Je, rate)

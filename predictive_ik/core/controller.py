@@ -59,8 +59,9 @@ JERK_SCALED_PREVIEW = True
 BRAKING_CORRECTION = True
 #: w4 damps the joint velocity beyond the elbow level's own move, ||qd - qd_e||^2, not the
 #: whole of it: with ||qd||^2 (weight 1 against lambda_3 = 10) the weighted form's elbow rose
-#: at about half of its requested rate while the path ran (issue 13's suspect, measured in
-#: docs/motion_quality.md). After the path the request is 0, and w4 stops self-motion as before.
+#: at 0.55-0.64 of its requested rate while the path ran (issue 13's suspect; X1 at 4 s: 1.335 m
+#: against the local method's 1.332, docs/motion_quality.md). After the path the request is 0,
+#: and w4 stops self-motion as before.
 FREE_ELBOW_MOVE = True
 #: r = 3: the QP's moves in the units of the acceleration step of one period, x = T u
 #: [rad/s^2] (PredictiveQP's move_unit), the same problem. In jerk units the moves' Hessian
@@ -137,8 +138,8 @@ class PredictiveIK:
         move_unit = self.T if ik.order == 3 and MOVE_UNIT else 1.0
         self.qp = PredictiveQP(self.horizon, self.limits, self.m, ik.secondary_task,
                                clik_scaled=ik.clik_scaled, move_rate=move_rate,
-                               move_unit=move_unit)
-        self.qp.damps_elbow = not (FREE_ELBOW_MOVE and self.frees_elbow)
+                               move_unit=move_unit,
+                               damps_elbow=not (FREE_ELBOW_MOVE and self.frees_elbow))
         self._move_scale = 1.0 / move_unit
         p, n, r = self.horizon.p, self.n, ik.order
         if getattr(kin, 'max_batch', p + 1) < p + 1:

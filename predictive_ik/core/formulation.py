@@ -78,7 +78,8 @@ class PredictiveQP:
     """
 
     def __init__(self, horizon: Horizon, limits: JointLimits, task_dim: int, secondary: str,
-                 clik_scaled: bool = False, move_rate: bool = False, move_unit: float = 1.0):
+                 clik_scaled: bool = False, move_rate: bool = False, move_unit: float = 1.0,
+                 damps_elbow: bool = True):
         h = horizon
         n, r, p, c, m = limits.n, h.order, h.p, h.c, task_dim
         self.h, self.limits = h, limits
@@ -89,7 +90,7 @@ class PredictiveQP:
         self.clik_scaled = clik_scaled
         #: w4's velocity part is ||qd(tau)||^2 (True), or ||qd(tau) - qd_e(tau)||^2 with qd_e
         #: the least-norm joint velocity of the elbow level's request (kernels.fill_residuals)
-        self.damps_elbow = True
+        self.damps_elbow = damps_elbow
         self._qd_max = np.ascontiguousarray(limits.upper[1])
         self._vel_share = JERK_VELOCITY_SHARE if r == 3 else VELOCITY_SHARE
         eye = np.eye(n)
