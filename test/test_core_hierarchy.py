@@ -140,17 +140,49 @@ def _kkt_gap(qp, x, level, earlier, active_tol=1e-6):
     return np.linalg.norm(M @ fit.x + g) / np.linalg.norm(R, 2)
 
 
+def _secondary_excess(qp, x, share):
+    """w3 + share w4 at x minus its minimum over the bounds, the levels above held (DAQP).
+
+    The brute force solves the level in the whole of x (no null-space basis): the rows of
+    the task and scaling levels are held by equalities on an orthonormal basis of their row
+    space. Returned relative to 1 + the minimum (0: x is the level's optimum).
+    """
+    import daqp
+    d, nc = qp.data, qp.n_fixed
+    R3, b3 = qp.R[qp.level_rows['secondary']], qp.b[qp.level_rows['secondary']]
+    R4, b4 = qp.R[qp.level_rows['smoothing']], qp.b[qp.level_rows['smoothing']]
+    H = R3.T @ R3 + share * R4.T @ R4
+    f = -(R3.T @ b3 + share * R4.T @ b4)
+    _, sv, Vt = np.linalg.svd(np.vstack([qp.R[qp.level_rows[lv]] for lv in LEVELS[:2]]),
+                              full_matrices=False)
+    B = Vt[sv > 1e-9 * sv[0]]
+    A = np.vstack([d.A[:nc], B])
+    hi = np.concatenate([np.minimum(d.u[:nc], 1e30) + 1e-7, B @ x])
+    lo = np.concatenate([np.maximum(d.l[:nc], -1e30) - 1e-7, B @ x])
+    sense = np.concatenate([np.zeros(nc), np.full(B.shape[0], 5)]).astype(np.int32)
+    x_min, _, flag, _ = daqp.solve(H, f, A, hi, lo, sense)
+    assert flag == 1, flag
+
+    def cost(y):
+        return 0.5 * np.sum((R3 @ y - b3) ** 2) + 0.5 * share * np.sum((R4 @ y - b4) ** 2)
+    return (cost(x) - cost(x_min)) / (1.0 + cost(x_min))
+
+
 def test_levels_are_lexicographically_optimal(kin, q_x1):
     """On ticks of X1 at 1 s, x meets the bounds and every level meets its KKT conditions.
 
     The conditions of level k are those of its QP over the bounds with the rows of the
-    levels above held (_kkt_gap). The proximal term of the rank-deficient levels
-    (LEVEL_PROXIMAL) leaves a gap on the scaling and secondary levels (measured 3.6e-5 to
-    3.6e-3 in their residuals' units); the task and the last level are exact (< 1e-6).
+    levels above held (_kkt_gap). The proximal term of the rank-deficient scaling level
+    (LEVEL_PROXIMAL) leaves a gap there (measured 1.2e-4 to 2.1e-3 in its residuals' units);
+    the task and the last level are exact (< 1e-6). The secondary level's cost is
+    w3 + (smoothing / lambda_3) w4 (WEIGHTED_SECONDARY_LEVEL); it is flat in some directions,
+    so it is checked by its value against a brute-force solve (_secondary_excess): measured
+    -4.6e-7 to -1.2e-7 (the brute force meets the bounds only to 1e-7); the strict level
+    w3 + 1e-5 w4 of the local method gives up to 0.14 there.
     """
     ctl = make_controller(kin, CFG.robot, CFG.ik, CFG.solver)
     ctl.start(Trajectory(path_x1(), 1.0), q_x1)
-    gaps = []
+    gaps, excess = [], []
     for k in range(600):
         ctl.step()
         if k % 150 != 149:
@@ -163,12 +195,17 @@ def test_levels_are_lexicographically_optimal(kin, q_x1):
         tol = 3 * LEVEL_SLACK + 1e-9
         assert np.all(Ax <= d.u[:qp.n_fixed] + tol) and np.all(Ax >= d.l[:qp.n_fixed] - tol)
         for j, level in enumerate(LEVELS):
-            gaps.append((k, level, _kkt_gap(qp, x, level, LEVELS[:j])))
-    assert len(gaps) == 16
+            if level == 'secondary':
+                share = CFG.ik.smoothing / CFG.ik.weights[2]
+                excess.append(_secondary_excess(qp, x, share))
+            else:
+                gaps.append((k, level, _kkt_gap(qp, x, level, LEVELS[:j])))
+    assert len(gaps) == 12 and len(excess) == 4
     exact = [g for _, level, g in gaps if level in ('task', 'smoothing')]
-    proximal = [g for _, level, g in gaps if level in ('scaling', 'secondary')]
+    proximal = [g for _, level, g in gaps if level == 'scaling']
     assert max(exact) < 1e-6, gaps
     assert max(proximal) < 1e-2, gaps
+    assert max(excess) < 1e-6, excess
 
 
 @pytest.mark.parametrize('t_tot, seed', [(1.0, 1), (1.0, 2), (1.0, 3), (2.0, 0)])

@@ -107,3 +107,20 @@ def test_shipped_instants_see_a_turn_between_26_and_100_ms(kin):
     log = run_closed_loop(ctl, Trajectory(path, t_tot), q0)
     assert ctl.done
     assert distance_to_path(path, log.tcp).max() <= 1e-3
+
+
+def test_hierarchical_elbow_leaves_the_joints_room_to_turn():
+    """spline2 perturbed (seed 1) at 4 s, hierarchical, shipped: within the slow limit.
+
+    Alone on its level of (20) the elbow task took every joint velocity the levels above left
+    it: planar_1 and iiwa_4 ran at their limits, and at a turn the TCP left the path by
+    1.42e-3 m with s_1 = 1. With w4's share of (21) on the level (WEIGHTED_SECONDARY_LEVEL):
+    2.1e-6 m, and the elbow still rises (1.391 m mean; it starts at 1.15 m).
+    """
+    from predictive_ik.evaluation.experiment import run, RunSpec
+    spec = RunSpec('spline2', 4.0, 'shipped', 1, formulation='hierarchical',
+                   path_file=str(config_file('path_set.yaml')))
+    m = run(spec).metrics
+    assert m['finished'] and m['limit_violations'] == 0 and m['solver_failures'] == 0
+    assert m['e_max'] <= 1e-4, m['e_max']
+    assert m['z_elb_mean'] >= 1.35, m['z_elb_mean']

@@ -63,6 +63,15 @@ BRAKING_CORRECTION = True
 #: against the local method's 1.332, docs/motion_quality.md). After the path the request is 0,
 #: and w4 stops self-motion as before.
 FREE_ELBOW_MOVE = True
+#: (20): the secondary level weighs w4 as (21) does, w3 + (smoothing / lambda_3) w4 (0.1 with
+#: the shipped weights), not w3 + 1e-5 w4. Alone on its level the elbow task took every joint
+#: velocity the level above left it, so the joints holding the TCP ran at their limits on slow
+#: paths and a turn found nothing left to turn with (spline2 at 4 s: 1.4-1.6e-3 m, 2e-6 to
+#: 1e-5 m with the share; path set e_max x0.42, RMS jerk x0.43, elbow 0.035 m lower, as the
+#: weighted form's; docs/motion_quality.md). The local method keeps the strict level, and so
+#: does r = 3 (LEVEL_PROXIMAL_JERK): there the share let a self-motion ring after X1 at 2 s,
+#: |qd| back above 1e-4 rad/s after the first rest, 1.5 s longer to settle.
+WEIGHTED_SECONDARY_LEVEL = True
 #: r = 3: the QP's moves in the units of the acceleration step of one period, x = T u
 #: [rad/s^2] (PredictiveQP's move_unit), the same problem. In jerk units the moves' Hessian
 #: entries were 1e-4 to 10 against 1e7 for s, and DAQP stopped at its iteration limit on 21
@@ -120,6 +129,9 @@ class PredictiveIK:
     brakes_correction = True
     #: w4 leaves the elbow's move undamped (FREE_ELBOW_MOVE); the local method damps it all
     frees_elbow = True
+    #: (20)'s secondary level weighs w4 as (21) (WEIGHTED_SECONDARY_LEVEL); the local method
+    #: keeps the strict level of the paper's baseline
+    weighs_secondary = True
 
     def __init__(self, kin, robot: RobotConfig, ik: IKConfig, solver: SolverConfig,
                  instants=None):
@@ -150,7 +162,10 @@ class PredictiveIK:
             first = make_backend(self.qp.data, solver)
             if hasattr(first, 'regularisation'):     # the task level's Hessian is singular
                 first.regularisation = LEVEL_REGULARISATION
-            self.hierarchy = NullSpaceHierarchy(self.qp, self.levels, first)
+            weighs = WEIGHTED_SECONDARY_LEVEL and self.weighs_secondary and r == 2
+            share = ik.smoothing / ik.weights[2] if weighs else None
+            self.hierarchy = NullSpaceHierarchy(self.qp, self.levels, first,
+                                                secondary_share=share)
         else:
             lam1, lam2, lam3 = ik.weights
             self.weights = {'task': lam1, 'scaling': lam2, 'secondary': lam3,

@@ -15,7 +15,9 @@ handed to the solver. Rows of C N_k that vanish (a variable fixed by the levels 
 rows that no x in the outer box can violate are left out. A rank-deficient level is made
 definite by a small term: on the scaling level eps |z|^2 (proximal about the task level's
 solution), on the secondary level eps times the last level w4, which is definite and pulls
-the way the last level will anyway (damping). Measured (LEVEL_PROXIMAL): eps |z|^2 on the
+the way the last level will anyway (damping); the predictive method gives the secondary level
+w4's share in (21) instead, eps = smoothing / lambda_3 (``secondary_share``, core/controller.py
+WEIGHTED_SECONDARY_LEVEL). Measured (LEVEL_PROXIMAL): eps |z|^2 on the
 secondary level too held the stop after X1 at 2 s for 4 s; w4 on the scaling level too made the
 reference harsher (MuJoCo TCP 2.9e-3 m off X1 at 2 s); eps |x - x_last|^2 about the last
 tick's solution kept a self-motion oscillating at rest.
@@ -641,9 +643,11 @@ class NullSpaceHierarchy:
         levels: level names in priority order, e.g. ('task', 'scaling', 'secondary',
             'smoothing'); the last one must be definite.
         first: the back end of level 1 (its cost written by task_cost).
+        secondary_share: eps of the secondary level, w3 + eps w4, at least LEVEL_PROXIMAL's
+            (None: that one).
     """
 
-    def __init__(self, qp, levels, first):
+    def __init__(self, qp, levels, first, secondary_share=None):
         import daqp
         self._daqp = daqp
         self.qp, self.levels, self.first = qp, tuple(levels), first
@@ -702,7 +706,10 @@ class NullSpaceHierarchy:
                 self._plan_f[k] = (0.0, 1.0)
             else:
                 self._plan[k, 2:] = self._rows[k]
-                self._plan_f[k] = proximal[self.levels[k]]
+                ident, eps = proximal[self.levels[k]]
+                if self.levels[k] == 'secondary' and secondary_share is not None:
+                    eps = max(float(secondary_share), eps)   # still definite at 0
+                self._plan_f[k] = (ident, eps)
             self._capped_level[k] = self.levels[k] == 'scaling'
         #: [off, dim of the basis rows of NT, -, m, RN kept, capped] (run_levels)
         self._geom = np.zeros(6, dtype=np.intp)

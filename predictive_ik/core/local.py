@@ -17,6 +17,8 @@ class LocalIK(PredictiveIK):
     brakes_correction = False
     #: and w4 damps every joint velocity, the elbow's move included
     frees_elbow = False
+    #: and (20)'s secondary level is strict, w3 + 1e-5 w4 (LEVEL_PROXIMAL)
+    weighs_secondary = False
 
     def __init__(self, kin, robot: RobotConfig, ik: IKConfig, solver: SolverConfig):
         super().__init__(kin, robot, ik, solver, instants=[ik.period])
