@@ -5,8 +5,9 @@ import pytest
 from predictive_ik.errors import InputError
 from predictive_ik.evaluation.metrics import (acceleration_jumps, chatter_metrics,
                                               compute_metrics, LIMIT_TOL, limit_violation_ticks,
-                                              METRIC_KEYS, motion_window, rest_tick,
-                                              REST_VELOCITY)
+                                              METRIC_KEYS, motion_window,
+                                              reference_torque, rest_tick, REST_VELOCITY,
+                                              torque_metrics)
 from predictive_ik.evaluation.paper import paper_table1, paper_table2, paper_table3
 from predictive_ik.evaluation.tables import (aggregate, cell, table1, table2, tables_markdown,
                                              whole_run_table)
@@ -176,6 +177,40 @@ def test_limit_violations_counted_per_tick():
     tau_max = np.full(N, 100.0)
     assert np.flatnonzero(limit_violation_ticks(log, LOWER, UPPER, tau_max)).tolist() == \
         [3, 5, 6, 7, 8]
+
+
+def test_torque_demand_and_saturation_counted_per_tick():
+    tau_lim = np.full(N, 100.0)
+    tau_ref = np.zeros((20, N))
+    tau_ref[2, 0] = 130.0                           # ratio 1.3
+    tau_ref[2, 3] = -101.0                          # same tick: counted once
+    tau_ref[5, 8] = -100.0                          # at the limit: not over
+    tau_ref[9, 1] = 100.5
+    applied = np.clip(tau_ref, -tau_lim, tau_lim)
+    m = torque_metrics(tau_ref, tau_lim, applied, tau_lim)
+    assert m['torque_demand'] == pytest.approx(1.3)
+    assert m['torque_over_ticks'] == 2
+    assert m['torque_saturated_ticks'] == 3          # ticks 2, 5 (at the limit), 9
+    ideal = torque_metrics(tau_ref, tau_lim)
+    assert ideal['torque_saturated_ticks'] is None and ideal['torque_over_ticks'] == 2
+    assert torque_metrics(None, None) == {'torque_demand': None, 'torque_over_ticks': None,
+                                          'torque_saturated_ticks': None}
+    with pytest.raises(InputError, match='tau_limit'):
+        torque_metrics(tau_ref, np.zeros(N))
+
+
+def test_reference_torque_is_mass_matrix_times_qdd_plus_bias():
+    from predictive_ik.robot.kinematics import default_kinematics
+    kin = default_kinematics()
+    rng = np.random.default_rng(3)
+    q, qd, qdd = (rng.uniform(-1.0, 1.0, (4, kin.n)) for _ in range(3))
+    tau = reference_torque(kin.inverse_dynamics, q, qd, qdd)
+    for k in range(4):
+        bias = kin.inverse_dynamics(q[k], qd[k], np.zeros(kin.n))
+        brute = kin.mass_matrix(q[k]) @ qdd[k] + bias
+        np.testing.assert_allclose(tau[k], brute, rtol=1e-9, atol=1e-9)
+    with pytest.raises(InputError, match='shape'):
+        reference_torque(kin.inverse_dynamics, q, qd[:2], qdd)
 
 
 def test_bad_input_is_rejected():

@@ -194,7 +194,8 @@ def test_mujoco_x1_2s_predictive_keeps_the_path(method, e_bound):
     Measured (nominal path, hierarchical): p = 3 2.49e-3 m, p = 5 1.47e-3 m (paper, p = 3:
     8.69e-4). With the strict secondary level of (20) they were 5.6e-4 and 4.5e-3 m; over
     X1 at 1, 2 and 4 s, seeds 1-3, both p, the secondary level's share of w4 gives 0.86 times
-    the strict level's e_max (geometric mean; docs/motion_quality.md).
+    the strict level's e_max (geometric mean; docs/motion_quality.md). Most of the error is
+    planar_1's torque saturation.
     """
     res = run(RunSpec('X1', 2.0, method, 0, 'mujoco'))
     log, m = res.log, res.metrics
@@ -204,3 +205,9 @@ def test_mujoco_x1_2s_predictive_keeps_the_path(method, e_bound):
     assert np.all(np.abs(log['q_meas']) <= q_max)
     assert np.all(np.abs(log['tau']) <= log['tau_max'] + 1e-9)
     assert log['sigma'][-1] >= 2.0                   # the path was finished
+    # the reference asks planar_1 for more than its 800 N m (measured: demand 1.13 / 1.09,
+    # 51 / 50 ticks over), and the torque loop clamps it on about as many ticks (55 / 54):
+    # pinocchio's inverse dynamics of the reference against MuJoCo's plant
+    assert 1.0 < m['torque_demand'] < 1.3
+    over, sat = m['torque_over_ticks'], m['torque_saturated_ticks']
+    assert 0 < over and abs(sat - over) <= 0.25 * over, (over, sat)

@@ -29,7 +29,7 @@ from predictive_ik.config import load_config
 from predictive_ik.core import make_controller, run_closed_loop
 from predictive_ik.core.closed_loop import default_t_max
 from predictive_ik.errors import ConfigError, InputError
-from predictive_ik.evaluation.metrics import compute_metrics
+from predictive_ik.evaluation.metrics import compute_metrics, reference_torque
 from predictive_ik.paths import (paper_path, PAPER_T_TOT, parse_path_file,
                                  PERTURBATION_AMPLITUDE, SplinePath, Trajectory)
 
@@ -286,8 +286,10 @@ def run(spec: RunSpec, config=None, kinematics=None) -> RunResult:
         log = run_closed_loop(proxy, traj, q0, t_max=t_max, settle=spec.settle).as_dict()
     else:
         log, tau_max = _run_mujoco(spec, cfg, ctl, traj, q0, t_max)
+    tau_ref = reference_torque(kinematics.inverse_dynamics, log['q'], log['qd'], log['qdd'])
     metrics = compute_metrics(log, case.path, spec.t_tot, ctl.limits.lower, ctl.limits.upper,
-                              ctl.T, tau_max, ctl.stats.failures)
+                              ctl.T, tau_max, ctl.stats.failures, tau_ref=tau_ref,
+                              tau_limit=np.asarray(cfg.sim.tau_max, dtype=float))
     return RunResult(spec, log, metrics, case.formulation, dict(ctl.stats.statuses))
 
 

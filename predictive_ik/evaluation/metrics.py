@@ -30,7 +30,14 @@ Definitions (all in SI units; row k of the log is the state after tick k):
 * ``t_solve_mean / p99 / max`` [s]: the controller's step time (``cmd.solve_time``) over all
   logged ticks; ``deadline_misses``: ticks whose step took longer than the period T;
 * ``limit_violations``: ticks on which any |q|, |qd|, |qdd| of the reference exceeds its bound
-  by more than ``LIMIT_TOL`` (and, with a plant, the measured q and the applied torque).
+  by more than ``LIMIT_TOL`` (and, with a plant, the measured q and the applied torque);
+* torque of the reference (when the caller gives it, :func:`reference_torque`): the inverse
+  dynamics ``tau_ref,k = M(q_k) qdd_k + h(q_k, qd_k)`` [N m] of the logged reference, the
+  torque that the robot would need to follow it exactly. ``torque_demand = max_(k,j)
+  |tau_ref,k,j| / tau_max,j`` [-] over the motion's ticks (above 1: the reference is not
+  torque-feasible; the paper bounds the accelerations only) and ``torque_over_ticks`` the
+  motion's ticks with a ratio above 1; with a plant, ``torque_saturated_ticks`` are the ticks
+  whose applied torque sits at its limit on some joint (the torque loop clamped it).
 """
 from typing import Mapping, Optional
 
@@ -53,7 +60,8 @@ CHATTER_FRACTION = 0.5
 METRIC_KEYS = ('e_max', 'e_mean', 'e_max_paper', 'e_mean_paper', 's_mean', 'z_elb_mean',
                'chatter', 'chatter_ticks', 'qdd_jump_max', 'jerk_rms', 't_solve_mean',
                't_solve_p99', 't_solve_max', 'deadline_misses', 'limit_violations',
-               'solver_failures', 'duration', 'completed', 'finished', 't_finish', 'ticks')
+               'solver_failures', 'duration', 'completed', 'finished', 't_finish', 'ticks',
+               'torque_demand', 'torque_over_ticks', 'torque_saturated_ticks')
 
 
 def motion_window(sigma: np.ndarray, t_tot: float) -> np.ndarray:
@@ -147,9 +155,52 @@ def chatter_metrics(qdd: np.ndarray, qdd_lower: np.ndarray, qdd_upper: np.ndarra
             'jerk_rms': float(np.sqrt(np.mean(np.square(da / period)))) if da.size else 0.0}
 
 
+def reference_torque(inverse_dynamics, q: np.ndarray, qd: np.ndarray,
+                     qdd: np.ndarray) -> np.ndarray:
+    """(K, n) tau_ref,k = M(q_k) qdd_k + h(q_k, qd_k) [N m], row by row (offline metric).
+
+    Args:
+        inverse_dynamics: callable (q, qd, qdd) -> tau (n,), e.g.
+            :meth:`predictive_ik.robot.kinematics.Kinematics.inverse_dynamics`.
+        q, qd, qdd: (K, n) reference [rad, rad/s, rad/s^2].
+    """
+    q, qd, qdd = (np.asarray(a, dtype=float) for a in (q, qd, qdd))
+    if not q.shape == qd.shape == qdd.shape or q.ndim != 2:
+        raise InputError(f'q, qd, qdd must be (K, n) arrays of one shape, got {q.shape}, '
+                         f'{qd.shape}, {qdd.shape}')
+    return np.array([inverse_dynamics(q[k], qd[k], qdd[k]) for k in range(q.shape[0])])
+
+
+def torque_metrics(tau_ref: Optional[np.ndarray], tau_limit: Optional[np.ndarray],
+                   tau_applied: Optional[np.ndarray] = None,
+                   tau_max: Optional[np.ndarray] = None) -> dict:
+    """torque_demand, torque_over_ticks (of tau_ref) and torque_saturated_ticks (module doc).
+
+    Args:
+        tau_ref: (K, n) torque of the reference over the motion's ticks [N m], or None.
+        tau_limit: (n,) torque limits [N m] of the demand, or None.
+        tau_applied: (K', n) applied torque of a plant [N m], or None (ideal plant).
+        tau_max: (n,) the plant's torque limits [N m].
+    Returns a dict whose values are None where the input is missing.
+    """
+    out = {'torque_demand': None, 'torque_over_ticks': None, 'torque_saturated_ticks': None}
+    if tau_ref is not None and tau_limit is not None:
+        lim = np.asarray(tau_limit, dtype=float).reshape(-1)
+        if not np.all(lim > 0.0):
+            raise InputError(f'tau_limit must be > 0 [N m], got {lim!r}')
+        ratio = np.abs(np.asarray(tau_ref, dtype=float)) / lim
+        out['torque_demand'] = float(ratio.max()) if ratio.size else 0.0
+        out['torque_over_ticks'] = int(np.count_nonzero(np.any(ratio > 1.0, axis=1)))
+    if tau_applied is not None and tau_max is not None:
+        at = np.abs(np.asarray(tau_applied, dtype=float)) >= np.asarray(tau_max) - LIMIT_TOL
+        out['torque_saturated_ticks'] = int(np.count_nonzero(np.any(at, axis=1)))
+    return out
+
+
 def compute_metrics(log: Mapping[str, np.ndarray], path, t_tot: float, lower: np.ndarray,
                     upper: np.ndarray, period: float, tau_max: Optional[np.ndarray] = None,
-                    solver_failures: int = 0) -> dict:
+                    solver_failures: int = 0, tau_ref: Optional[np.ndarray] = None,
+                    tau_limit: Optional[np.ndarray] = None) -> dict:
     """Compute the metrics of one run (module doc) as a dict keyed by :data:`METRIC_KEYS`.
 
     Args:
@@ -161,6 +212,8 @@ def compute_metrics(log: Mapping[str, np.ndarray], path, t_tot: float, lower: np
         period: control period T [s] (the deadline of one step, the jerk's time step).
         tau_max: (n,) torque limits [N m] (simulated plant only).
         solver_failures: the controller's failure count (``ctl.stats.failures``).
+        tau_ref: (K, n) torque of the reference (:func:`reference_torque`) [N m], or None.
+        tau_limit: (n,) torque limits [N m] that tau_ref is measured against.
     """
     if not t_tot > 0.0:
         raise InputError(f't_tot must be > 0 [s], got {t_tot!r}')
@@ -201,4 +254,7 @@ def compute_metrics(log: Mapping[str, np.ndarray], path, t_tot: float, lower: np
         't_finish': None if k_rest is None else float(t[k_rest]),
         'ticks': int(sigma.size),
     })
+    applied = np.asarray(log['tau'])[motion] if tau_max is not None and 'tau' in log else None
+    out.update(torque_metrics(None if tau_ref is None else np.asarray(tau_ref)[motion],
+                              tau_limit, applied, tau_max))
     return out

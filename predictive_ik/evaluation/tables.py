@@ -28,8 +28,10 @@ _AVERAGED = ('e_max', 'e_mean', 'e_max_paper', 'e_mean_paper', 's_mean', 'z_elb_
              'chatter', 'qdd_jump_max', 'jerk_rms', 't_solve_mean', 't_solve_p99',
              't_solve_max', 'duration', 't_finish')
 _SUMMED = ('deadline_misses', 'limit_violations', 'solver_failures', 'ticks', 'chatter_ticks')
+#: Summed over the seeds where every run has them (None: n/a, e.g. no plant, older records).
+_SUMMED_OPTIONAL = ('torque_over_ticks', 'torque_saturated_ticks')
 #: Largest over the seeds, besides the mean.
-_MAXIMA = ('e_max', 'chatter')
+_MAXIMA = ('e_max', 'chatter', 'torque_demand')
 
 Key = Tuple[str, float, str, str]
 
@@ -58,6 +60,9 @@ def aggregate(records: Iterable[dict]) -> Dict[Key, dict]:
                 agg[m] = _mean([r.get(m) for r in rs])
             for m in _SUMMED:
                 agg[m] = int(sum(int(r.get(m) or 0) for r in rs))
+            for m in _SUMMED_OPTIONAL:
+                vals = [r.get(m) for r in rs]
+                agg[m] = None if None in vals else int(sum(int(v) for v in vals))
             for m in _MAXIMA:
                 vals = [r[m] for r in rs if r.get(m) is not None]
                 agg[f'{m}_worst'] = float(max(vals)) if vals else None
@@ -66,6 +71,11 @@ def aggregate(records: Iterable[dict]) -> Dict[Key, dict]:
             agg['finished'] = int(sum(bool(r.get('finished', False)) for r in rs))
         out[key] = agg
     return out
+
+
+def _count(value: Optional[int]) -> str:
+    """Format a summed counter, or n/a when a run lacks it."""
+    return NA if value is None else str(int(value))
 
 
 def _mean(values) -> Optional[float]:
@@ -226,7 +236,13 @@ WHOLE_RUN_NOTE = (
     'runs; e_max, e_mean over the whole run (mean over seeds; worst = largest seed); chatter = '
     "share of the ticks until rest on which some joint's applied acceleration jumps by more "
     'than half its range (6 rad/s^2) in one tick; jerk = RMS over joints and ticks of the '
-    'one-tick difference of the applied acceleration / T; t_finish = time of rest [s].')
+    'one-tick difference of the applied acceleration / T; t_finish = time of rest [s]. '
+    'Torque: the inverse dynamics M(q) qdd + h(q, qd) of the reference (the torque that '
+    'following it exactly needs) over sim.tau_max; demand worst = its largest ratio over the '
+    'ticks until rest, joints and seeds (above 1 the reference is not torque-feasible: the '
+    'paper bounds only the accelerations); over-torque ticks = ticks with a ratio above 1; '
+    'saturated-torque ticks = MuJoCo ticks whose applied torque sat at its limit (n/a on the '
+    'ideal plant).')
 TABLE2_NOTE = (
     'MuJoCo plant with the P-PI torque loop (outer / inner bandwidth 4 / 11 Hz), nominal paths; '
     'e includes the tracking error of the controlled robot (measured TCP). The paper used '
@@ -275,7 +291,8 @@ def whole_run_table(agg: Dict[Key, dict], paths: Sequence[str],
     head = ['path', 'T_tot [s]', 'method', 'plant', 'finished', 'e_max [m]', 'e_max worst [m]',
             'e_mean [m]', 'e_max (sigma < T_tot) [m]', 'chatter [%]', 'chatter worst [%]',
             'jerk RMS [rad/s^3]', 'largest jump [rad/s^2]', 't_finish [s]', 'limit violations',
-            'solver failures']
+            'solver failures', 'torque demand worst [-]', 'over-torque ticks',
+            'saturated-torque ticks']
     lines = [_row(head), _row(['---'] * len(head))]
     plants = sorted({key[3] for key in agg})
     for path in paths:
@@ -293,7 +310,9 @@ def whole_run_table(agg: Dict[Key, dict], paths: Sequence[str],
                         fmt(a.get('e_max_paper')), fmt(pct[0], 'p'), fmt(pct[1], 'p'),
                         fmt(a.get('jerk_rms'), 'r'), fmt(a.get('qdd_jump_max'), 'r'),
                         fmt(a.get('t_finish'), 'r'), str(a['limit_violations']),
-                        str(a['solver_failures'])]))
+                        str(a['solver_failures']), fmt(a.get('torque_demand_worst'), 'r'),
+                        _count(a.get('torque_over_ticks')),
+                        _count(a.get('torque_saturated_ticks'))]))
     return '\n'.join(lines)
 
 
