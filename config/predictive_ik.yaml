@@ -34,6 +34,8 @@ predictive_ik:
       preview: nominal            # x'(sigma0 + tau_i) as (19); 'scaled' (sigma0 + s tau_i) is an
                                   # experiment switch only (docs/method.md)
       stop_time: 0.3              # s ramps from its value to 0 in this time on a stop request [s]
+      torque_limits: true         # every move within the URDF's effort limits, |M(q_i) u_i + h_i|
+                                  # <= tau_max (not in the paper; r = 2 only; docs/method.md)
     solver:
       backend: daqp               # daqp | osqp (see README: OSQP misses the applied-move accuracy)
       eps_abs: 1.0e-5

@@ -186,6 +186,7 @@ class IKConfig:
     smoothing: float
     preview: str
     stop_time: float
+    torque_limits: bool
 
     def __post_init__(self):
         _choice('ik.preview', self.preview, ('nominal', 'scaled'))
@@ -214,6 +215,9 @@ class IKConfig:
         if self.smoothing < 0.0:
             raise ConfigError(f'ik.smoothing must be >= 0, got {self.smoothing!r}')
         _positive('ik.stop_time', self.stop_time)
+        if not isinstance(self.torque_limits, (bool, np.bool_)):
+            raise ConfigError(f'ik.torque_limits must be true or false, got '
+                              f'{self.torque_limits!r}')
 
 
 @dataclass(frozen=True)

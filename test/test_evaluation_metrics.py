@@ -205,9 +205,10 @@ def test_reference_torque_is_mass_matrix_times_qdd_plus_bias():
     rng = np.random.default_rng(3)
     q, qd, qdd = (rng.uniform(-1.0, 1.0, (4, kin.n)) for _ in range(3))
     tau = reference_torque(kin.inverse_dynamics, q, qd, qdd)
-    for k in range(4):
-        bias = kin.inverse_dynamics(q[k], qd[k], np.zeros(kin.n))
-        brute = kin.mass_matrix(q[k]) @ qdd[k] + bias
+    for k in range(4):               # the move of tick k acts from the state of row k - 1
+        j = max(k - 1, 0)
+        bias = kin.inverse_dynamics(q[j], qd[j], np.zeros(kin.n))
+        brute = kin.mass_matrix(q[j]) @ qdd[k] + bias
         np.testing.assert_allclose(tau[k], brute, rtol=1e-9, atol=1e-9)
     with pytest.raises(InputError, match='shape'):
         reference_torque(kin.inverse_dynamics, q, qd[:2], qdd)

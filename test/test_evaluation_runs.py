@@ -187,15 +187,13 @@ def test_table2_mode_on_the_mujoco_plant(tmp_path):
         assert paper in row and 'n/a (' not in row
 
 
-@pytest.mark.parametrize('method, e_bound', [('predictive-p3', 3e-3), ('predictive-p5', 2e-3)])
+@pytest.mark.parametrize('method, e_bound', [('predictive-p3', 1e-3), ('predictive-p5', 1e-3)])
 def test_mujoco_x1_2s_predictive_keeps_the_path(method, e_bound):
     """Issue 5: X1 at 2 s on the MuJoCo plant, errors include the tracking error.
 
-    Measured (nominal path, hierarchical): p = 3 2.49e-3 m, p = 5 1.47e-3 m (paper, p = 3:
-    8.69e-4). With the strict secondary level of (20) they were 5.6e-4 and 4.5e-3 m; over
-    X1 at 1, 2 and 4 s, seeds 1-3, both p, the secondary level's share of w4 gives 0.86 times
-    the strict level's e_max (geometric mean; docs/motion_quality.md). Most of the error is
-    planar_1's torque saturation.
+    Measured (nominal path, hierarchical, the torque rows of ik.torque_limits): p = 3
+    5.29e-4 m, p = 5 P5MEASURED m (paper, p = 3: 8.69e-4). Without the rows 2.49e-3 / 1.47e-3 m:
+    planar_1 saturated at its torque limit (docs/motion_quality.md).
     """
     res = run(RunSpec('X1', 2.0, method, 0, 'mujoco'))
     log, m = res.log, res.metrics
@@ -205,9 +203,10 @@ def test_mujoco_x1_2s_predictive_keeps_the_path(method, e_bound):
     assert np.all(np.abs(log['q_meas']) <= q_max)
     assert np.all(np.abs(log['tau']) <= log['tau_max'] + 1e-9)
     assert log['sigma'][-1] >= 2.0                   # the path was finished
-    # the reference asks planar_1 for more than its 800 N m (measured: demand 1.13 / 1.09,
-    # 51 / 50 ticks over), and the torque loop clamps it on about as many ticks (55 / 54):
-    # pinocchio's inverse dynamics of the reference against MuJoCo's plant
-    assert 1.0 < m['torque_demand'] < 1.3
-    over, sat = m['torque_over_ticks'], m['torque_saturated_ticks']
-    assert 0 < over and abs(sat - over) <= 0.25 * over, (over, sat)
+    # ik.torque_limits (shipped): the reference never asks more than the URDF's torque (the
+    # inverse dynamics of each move from the state it starts at); without the rows it asked
+    # planar_1 for 1.13 / 1.09 times its 800 N m on 51 / 50 ticks, and the torque loop
+    # clamped it on 55 / 54 (e_max 2.49e-3 / 1.47e-3 m). With them the loop's feedback still
+    # saturates planar_1 now and then (p = 3: 21 ticks, measured)
+    assert m['torque_demand'] <= 1.0 + 1e-6 and m['torque_over_ticks'] == 0
+    assert m['torque_saturated_ticks'] <= 60, m['torque_saturated_ticks']

@@ -108,6 +108,9 @@ class Stats:
     ticks: int = 0
     failures: int = 0
     rate_releases: int = 0
+    #: ticks solved again without the torque rows (ik.torque_limits) because they were
+    #: infeasible with the rest
+    torque_releases: int = 0
     brakes: int = 0
     statuses: dict = field(default_factory=dict)
 
@@ -132,6 +135,8 @@ class PredictiveIK:
     #: (20)'s secondary level weighs w4 as (21) (WEIGHTED_SECONDARY_LEVEL); the local method
     #: keeps the strict level of the paper's baseline
     weighs_secondary = True
+    #: ik.torque_limits bounds the applied move's torque; the local method stays the paper's
+    limits_torque = True
 
     def __init__(self, kin, robot: RobotConfig, ik: IKConfig, solver: SolverConfig,
                  instants=None):
@@ -147,11 +152,25 @@ class PredictiveIK:
         self.m = ik.task_dim
         self.hierarchical = ik.formulation == 'hierarchical'
         move_rate = self.bounds_move_rate and ik.order >= 2
+        #: the moves' torque rows, -tau_max <= M(q_i) u_i + h(q_i, qd_i) <= tau_max
+        # (r = 2 only: at r = 3 the moves are jerks, and r = 1 has no acceleration)
+        self._torque = (bool(getattr(ik, 'torque_limits', False)) and self.limits_torque
+                        and ik.order == 2)
+        if self._torque:
+            self._tau_max = np.ascontiguousarray(kin.effort_limit)
+            if not np.all(self._tau_max > 0.0):
+                raise InputError(f'ik.torque_limits needs positive URDF effort limits, got '
+                                 f'{self._tau_max}')
+            n_i = len(tau)
+            self._M = np.zeros((n_i, self.n, self.n))
+            self._bias = np.zeros((n_i, self.n))
+            self._Vd = np.zeros((n_i + 1, self.n))      # predicted qd at the instants
         move_unit = self.T if ik.order == 3 and MOVE_UNIT else 1.0
         self.qp = PredictiveQP(self.horizon, self.limits, self.m, ik.secondary_task,
                                clik_scaled=ik.clik_scaled, move_rate=move_rate,
                                move_unit=move_unit,
-                               damps_elbow=not (FREE_ELBOW_MOVE and self.frees_elbow))
+                               damps_elbow=not (FREE_ELBOW_MOVE and self.frees_elbow),
+                               torque_rows=self._torque)
         self._move_scale = 1.0 / move_unit
         p, n, r = self.horizon.p, self.n, ik.order
         if getattr(kin, 'max_batch', p + 1) < p + 1:
@@ -180,6 +199,10 @@ class PredictiveIK:
         # response only
         self._half_F0 = np.ascontiguousarray(0.5 * self.qp.Fs[0] * PREDICT_WITH_PLAN)
         self._Ls0 = np.ascontiguousarray(self.horizon.Ls[0])
+        # the same for the velocity at the instants (the torque rows' states)
+        if self._torque:
+            self._half_F1 = np.ascontiguousarray(0.5 * self.qp.Fs[1] * PREDICT_WITH_PLAN)
+            self._Ls1 = np.ascontiguousarray(self.horizon.Ls[1])
         self.x = np.zeros(self.qp.nv)
         self._s_plan = self.x[self.qp.nu:]
         self._Q = np.zeros((p + 1, n))
@@ -441,6 +464,8 @@ class PredictiveIK:
         self._task_terms(measured_tcp)
         qp = self.qp
         qp.update(self.z, self._Jm, self._v, self._ec_tau, self._Jez, self._elbow_rate)
+        if self._torque:
+            self._torque_rows()
         bounded = self._first_move
         if bounded:
             qp.set_first_move(self.z, self._u, self._delta_u if self.move_rate else None)
@@ -449,11 +474,25 @@ class PredictiveIK:
             self.stats.rate_releases += 1
             qp.release_first_move()
             ok = self._solve_qp(folded=False)
+        if not ok and self._torque:     # the torque too: keep the path rather than brake
+            self.stats.torque_releases += 1
+            qp.release_torque()
+            ok = self._solve_qp(folded=False)
         if ok:
             self._plan_prev[:] = self.plan
             self.plan[:] = self.x[:qp.nu].reshape(self.horizon.c, self.n)
         self.stats.statuses[self.cmd.status] = self.stats.statuses.get(self.cmd.status, 0) + 1
         return ok
+
+    def _torque_rows(self) -> None:
+        """M, h at the start of each move: the state, then q_hat(tau_i) and its velocity."""
+        kernels.predict_configurations(self._Ls1, self.z, self._half_F1, self.plan,
+                                       self._plan_prev, self._Vd)
+        Q, V, kin = self._Q, self._Vd, self.kin
+        V[0] = self.z[:, 1]
+        for i in range(self._M.shape[0]):
+            kin.dynamics(Q[i], V[i], self._M[i], self._bias[i])
+        self.qp.set_torque(self._M, self._bias, self._tau_max)
 
     def _solve_qp(self, folded: bool) -> bool:
         qp, s_cap = self.qp, self.s_cap
@@ -461,7 +500,7 @@ class PredictiveIK:
             return self._solve_hierarchical(s_cap, folded)
         qp.set_scaling_cap(s_cap)
         qp.weighted_cost()
-        res = self.backend.solve(self.x, update_a=False)
+        res = self.backend.solve(self.x, update_a=self._torque)
         self.cmd.status = res.status
         return res.ok
 

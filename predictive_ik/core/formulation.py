@@ -10,7 +10,10 @@ Constraints: input bounds (the first move also within qddd_max T of the last app
 linearised viability (26), and s_i <= s_1 (NO_PLANNED_SPEEDUP). Their matrices are constant
 (kron of scalar horizon matrices with I_n, constant viability slopes), so only their bounds
 change from tick to tick; the hierarchical form (20) is solved over the same rows level by
-level (core/hierarchy.py).
+level (core/hierarchy.py). Optionally (``torque_rows``, not in the paper) the moves' torque,
+-tau_max <= M(q_i) u_i + h(q_i, qd_i) <= tau_max at the start of each move's interval (q_0,
+qd_0 the state, later the predicted ones): p n rows after those, each on its move's columns,
+whose values change every tick (``set_torque``).
 
 The condensed form was kept over the sparse state-space form (states as variables with equality
 dynamics), measured by scripts/benchmark_formulations.py on X1 (T_tot 1 s, p = 3, 500 ticks):
@@ -24,6 +27,7 @@ from predictive_ik.core import kernels
 from predictive_ik.core.horizon import Horizon
 from predictive_ik.core.limits import JointLimits
 from predictive_ik.core.qp import QPData
+from predictive_ik.errors import ConfigError
 
 #: Weights of the joint-velocity and min-norm parts of w4.
 VELOCITY_SHARE = 1.0
@@ -47,6 +51,8 @@ JERK_INTEGRAL = True
 NO_PLANNED_SPEEDUP = True
 #: Level names, in priority order.
 LEVELS = ('task', 'scaling', 'secondary', 'smoothing')
+#: The torque rows keep this far inside tau_max [N m] (as BOUND_MARGIN for (22)).
+TORQUE_MARGIN = 1e-6
 
 
 def input_selector(h: Horizon) -> np.ndarray:
@@ -75,13 +81,19 @@ class PredictiveQP:
             Delta). At r = 3 the controller takes Delta = T, the acceleration step of one
             period [rad/s^2]: the moves' Hessian entries then come near those of s (see
             MOVE_UNIT in core/controller.py).
+        damps_elbow: w4 damps all of qd(tau) (True) or leaves the elbow's own move free.
+        torque_rows: p n rows bound each move's torque (``set_torque``); r = 2, p = c only.
     """
 
     def __init__(self, horizon: Horizon, limits: JointLimits, task_dim: int, secondary: str,
                  clik_scaled: bool = False, move_rate: bool = False, move_unit: float = 1.0,
-                 damps_elbow: bool = True):
+                 damps_elbow: bool = True, torque_rows: bool = False):
         h = horizon
         n, r, p, c, m = limits.n, h.order, h.p, h.c, task_dim
+        if torque_rows and (r != 2 or p != c):
+            raise ConfigError(f'ik.torque_limits needs ik.order 2 (the moves are the '
+                              f'accelerations) and one move per instant, got r = {r}, '
+                              f'p = {p}, c = {c}')
         self.h, self.limits = h, limits
         self.n, self.r, self.p, self.c, self.m = n, r, p, c, m
         self.nu = n * c
@@ -162,6 +174,16 @@ class PredictiveQP:
             blk[np.arange(n_speedup), self.nu + 1 + np.arange(n_speedup)] = 1.0
             blocks.append(blk)
         self.n_fixed = self.speedup_rows.stop
+        #: rows of the moves' torque (set_torque), after the constant rows: instant i's n rows
+        #: on the columns of move i
+        self.torque_rows = slice(self.n_fixed, self.n_fixed + (p * n if torque_rows else 0))
+        if torque_rows:
+            blk = np.zeros((p * n, self.nv))
+            for i in range(p):      # the pattern of M(q_i) u_i (values: set_torque)
+                blk[i * n:(i + 1) * n, i * n:(i + 1) * n] = 1.0
+            blocks.append(blk)
+        #: every row of A: the constant ones, then the torque rows
+        self.n_rows = self.torque_rows.stop
         A = np.vstack(blocks)
         a_mask = A != 0.0
         self.data = QPData(np.ones((self.nv, self.nv), dtype=bool), a_mask)
@@ -174,6 +196,13 @@ class PredictiveQP:
         self.data.u[self.nu:self.nv] = 1.0
         self.data.l[self.speedup_rows] = -np.inf
         self.data.u[self.speedup_rows] = 0.0
+        t0 = self.torque_rows.start
+        self._tq_blocks = [self.data.A[t0 + i * n:t0 + (i + 1) * n, i * n:(i + 1) * n]
+                           for i in range(p if torque_rows else 0)]
+        #: the torque rows' values in row order, (p n, n): what the hierarchy copies
+        self.torque_values = np.zeros((p * n if torque_rows else 0, n))
+        self._tq_l = self.data.l[self.torque_rows].reshape(-1, n)
+        self._tq_u = self.data.u[self.torque_rows].reshape(-1, n)
         # the first move's box, views for set_move_rate (r-th derivative bounds of (22))
         self._u1_lo, self._u1_hi = self.data.l[:n], self.data.u[:n]
         self._in_lo = limits.lower[r] * self.move_unit
@@ -450,6 +479,26 @@ class PredictiveQP:
                     inv.append(inv_2j[j])
         return (np.array(rows, dtype=np.intp), np.array(coef), np.array(inv),
                 np.array(slopes))
+
+    def set_torque(self, M: np.ndarray, h: np.ndarray, tau_max: np.ndarray) -> None:
+        """Torque rows of this tick: -tau_max <= M_i u_i + h_i <= tau_max, in place.
+
+        Args:
+            M: (p, n, n) joint-space inertia M(q_i) [kg m^2] at the start of each move.
+            h: (p, n) bias h(q_i, qd_i) = C qd_i + g [N m].
+            tau_max: (n,) torque limits [N m], > |h_i| for a feasible row.
+        """
+        np.copyto(self.torque_values.reshape(M.shape), M)
+        for i, block in enumerate(self._tq_blocks):
+            np.copyto(block, M[i])
+        # rows no move in the input box can take over their limit are left unbounded
+        kernels.torque_bounds(M, h, tau_max, self._in_hi, TORQUE_MARGIN, self._tq_l,
+                              self._tq_u)
+
+    def release_torque(self) -> None:
+        """Drop this tick's torque rows (unbounded; ``set_torque`` bounds them again)."""
+        self._tq_l[:] = -np.inf
+        self._tq_u[:] = np.inf
 
     def release_first_move(self) -> None:
         """Give the first move its full input bounds back (22), without the ramp."""

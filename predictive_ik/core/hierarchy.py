@@ -652,17 +652,28 @@ class NullSpaceHierarchy:
         self._daqp = daqp
         self.qp, self.levels, self.first = qp, tuple(levels), first
         d = qp.data
-        nv, nc = qp.nv, qp.n_fixed
+        nv, nc = qp.nv, getattr(qp, 'n_rows', qp.n_fixed)
         self.nv, self.nc = nv, nc
         self._C = np.ascontiguousarray(d.A[:nc])          # box and (22)/(26): constant values
         csr = sp.csr_matrix(self._C)                        # kron-structured: few per row
         self._c_ptr, self._c_col, self._c_val = csr.indptr, csr.indices, csr.data
+        # the torque rows (qp.set_torque) change every tick: n entries a row (its move's
+        # columns, in order), the same order as qp.torque_values; refreshed in solve
+        tq = getattr(qp, 'torque_rows', slice(nc, nc))
+        self._tq_vals = self._tq_src = None
+        if tq.stop > tq.start:
+            a, b = int(self._c_ptr[tq.start]), int(self._c_ptr[tq.stop])
+            self._tq_vals = self._c_val[a:b].reshape(tq.stop - tq.start, -1)
+            self._tq_src = qp.torque_values
         self._rows = [(qp.level_rows[lv].start, qp.level_rows[lv].stop) for lv in self.levels]
         G, box_lo, box_hi = self._C[nv:], d.l[:nv].copy(), d.u[:nv].copy()
         with np.errstate(invalid='ignore'):
             pos, neg = np.maximum(G, 0.0), np.minimum(G, 0.0)
             self._reach_hi = np.nan_to_num(pos @ box_hi + neg @ box_lo, nan=np.inf)
             self._reach_lo = np.nan_to_num(pos @ box_lo + neg @ box_hi, nan=-np.inf)
+        if self._tq_vals is not None:                       # never screened
+            self._reach_hi[tq.start - nv:] = np.inf
+            self._reach_lo[tq.start - nv:] = -np.inf
         self._screen = np.zeros(nc, dtype=np.bool_)
         self._folded_rows = np.asarray(qp.folded_rows, dtype=np.intp)
         self._NT = np.zeros((nv, nv))    # rows: the basis vectors of the null spaces (x-space)
@@ -775,6 +786,8 @@ class NullSpaceHierarchy:
         """
         t0 = time.perf_counter()
         qp, d = self.qp, self.qp.data
+        if self._tq_vals is not None:
+            np.copyto(self._tq_vals, self._tq_src)
         # the first back end's diagonal picks one task minimiser: the one nearest [u; s] =
         # [0; 1], so that s is not pulled down before the scaling level (eps |z|^2 there
         # keeps close to it: about s = 0, X1 at 8 s scaled to 0.969)

@@ -371,3 +371,31 @@ def braking_correction(e, J, qdd_max, gain):
     for a in range(3):
         e[a] *= k_eff
     return k_eff
+
+
+@njit(**JIT)
+def torque_bounds(M, h, tau_max, qdd_max, margin, lo, hi):
+    """Bounds of the torque rows -tau_max <= M_i u_i + h_i <= tau_max (formulation.set_torque).
+
+    A row that no move within the input bounds |u| <= qdd_max can take over its limit,
+    sum_k |M_i[j, k]| qdd_max[k] + |h_i[j]| <= tau_max[j] - margin, gets infinite bounds, so
+    that the back ends leave it out (an exact presolve, as for the static rows).
+
+    Args:
+        M: (p, n, n) inertia at the start of each move [kg m^2]; h: (p, n) bias [N m].
+        tau_max, qdd_max: (n,) torque [N m] and acceleration [rad/s^2] limits.
+        margin: kept inside tau_max [N m].
+        lo, hi: (p, n) outputs, the bounds of M_i u_i [N m].
+    """
+    p, n = h.shape
+    for i in range(p):
+        for j in range(n):
+            reach = abs(h[i, j])
+            for k in range(n):
+                reach += abs(M[i, j, k]) * qdd_max[k]
+            if reach <= tau_max[j] - margin:
+                lo[i, j] = -np.inf
+                hi[i, j] = np.inf
+            else:
+                hi[i, j] = tau_max[j] - margin - h[i, j]
+                lo[i, j] = -tau_max[j] + margin - h[i, j]

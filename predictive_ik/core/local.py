@@ -19,6 +19,8 @@ class LocalIK(PredictiveIK):
     frees_elbow = False
     #: and (20)'s secondary level is strict, w3 + 1e-5 w4 (LEVEL_PROXIMAL)
     weighs_secondary = False
+    #: and bounds no torque (ik.torque_limits)
+    limits_torque = False
 
     def __init__(self, kin, robot: RobotConfig, ik: IKConfig, solver: SolverConfig):
         super().__init__(kin, robot, ik, solver, instants=[ik.period])

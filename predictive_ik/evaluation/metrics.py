@@ -32,8 +32,9 @@ Definitions (all in SI units; row k of the log is the state after tick k):
 * ``limit_violations``: ticks on which any |q|, |qd|, |qdd| of the reference exceeds its bound
   by more than ``LIMIT_TOL`` (and, with a plant, the measured q and the applied torque);
 * torque of the reference (when the caller gives it, :func:`reference_torque`): the inverse
-  dynamics ``tau_ref,k = M(q_k) qdd_k + h(q_k, qd_k)`` [N m] of the logged reference, the
-  torque that the robot would need to follow it exactly. ``torque_demand = max_(k,j)
+  dynamics ``tau_ref,k = M(q_k-1) qdd_k + h(q_k-1, qd_k-1)`` [N m] of the logged reference,
+  the torque that the robot would need to follow it exactly over tick k (the move qdd_k acts
+  from the state before the tick; row -1 is taken as row 0, at rest). ``torque_demand = max_(k,j)
   |tau_ref,k,j| / tau_max,j`` [-] over the motion's ticks (above 1: the reference is not
   torque-feasible; the paper bounds the accelerations only) and ``torque_over_ticks`` the
   motion's ticks with a ratio above 1; with a plant, ``torque_saturated_ticks`` are the ticks
@@ -157,18 +158,19 @@ def chatter_metrics(qdd: np.ndarray, qdd_lower: np.ndarray, qdd_upper: np.ndarra
 
 def reference_torque(inverse_dynamics, q: np.ndarray, qd: np.ndarray,
                      qdd: np.ndarray) -> np.ndarray:
-    """(K, n) tau_ref,k = M(q_k) qdd_k + h(q_k, qd_k) [N m], row by row (offline metric).
+    """(K, n) tau_ref,k = M(q_k-1) qdd_k + h(q_k-1, qd_k-1) [N m] (module doc; offline).
 
     Args:
         inverse_dynamics: callable (q, qd, qdd) -> tau (n,), e.g.
             :meth:`predictive_ik.robot.kinematics.Kinematics.inverse_dynamics`.
-        q, qd, qdd: (K, n) reference [rad, rad/s, rad/s^2].
+        q, qd, qdd: (K, n) reference [rad, rad/s, rad/s^2], row k after tick k.
     """
     q, qd, qdd = (np.asarray(a, dtype=float) for a in (q, qd, qdd))
     if not q.shape == qd.shape == qdd.shape or q.ndim != 2:
         raise InputError(f'q, qd, qdd must be (K, n) arrays of one shape, got {q.shape}, '
                          f'{qd.shape}, {qdd.shape}')
-    return np.array([inverse_dynamics(q[k], qd[k], qdd[k]) for k in range(q.shape[0])])
+    return np.array([inverse_dynamics(q[max(k - 1, 0)], qd[max(k - 1, 0)], qdd[k])
+                     for k in range(q.shape[0])])
 
 
 def torque_metrics(tau_ref: Optional[np.ndarray], tau_limit: Optional[np.ndarray],

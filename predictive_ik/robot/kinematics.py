@@ -36,6 +36,17 @@ def _rotate_about(R, axis, c, s, out):
 
 
 @njit(cache=True, nogil=True)
+def symmetric_from_upper(upper, perm, out):
+    """out[i, j] = M[perm[i], perm[j]] from M's upper triangle (pinocchio's CRBA)."""
+    n = perm.shape[0]
+    for i in range(n):
+        a = perm[i]
+        for j in range(n):
+            b = perm[j]
+            out[i, j] = upper[a, b] if a <= b else upper[b, a]
+
+
+@njit(cache=True, nogil=True)
 def chain_kinematics(Q, k, jac_from, poses, parent, axis, iq, place_R, place_p, frame_joint,
                      frame_R, frame_p, support, oR, op, tmp, x, R, J, xe, Je):
     """Poses and LOCAL_WORLD_ALIGNED Jacobians of two frames for the rows of Q (revolute tree).
@@ -158,6 +169,8 @@ class Kinematics:
 
         self.data = self.model.createData()
         self._aux = self.model.createData()       # convenience calls never touch self.data
+        self._dyn = self.model.createData()       # dynamics() of the 1 ms path
+        self._dyn_q, self._dyn_v, self._dyn_a = (np.zeros(self.n) for _ in range(3))
         self.x = np.zeros((max_batch, 3))
         self.R = np.zeros((max_batch, 3, 3))
         self.J = np.zeros((max_batch, 6, self.n))
@@ -348,6 +361,26 @@ class Kinematics:
         """Generalised gravity g(q) [N m] such that M qdd + h(q, qd) = tau, (n,)."""
         g = pin.computeGeneralizedGravity(self.model, self._aux, self._pin_q(q))
         return g[self._from_pin].copy()
+
+    @property
+    def effort_limit(self) -> np.ndarray:
+        """The URDF's joint effort limits tau_max [N m], (n,)."""
+        return np.asarray(self.model.effortLimit)[self._from_pin].copy()
+
+    def dynamics(self, q: np.ndarray, qd: np.ndarray, M_out: np.ndarray,
+                 h_out: np.ndarray) -> None:
+        """M(q) (CRBA, symmetric) and h(q, qd) = C qd + g (RNEA at qdd = 0), in place.
+
+        For the 1 ms path: q, qd are (n,) finite values in joint_names order (not checked);
+        M_out (n, n) and h_out (n,) are the caller's buffers.
+        """
+        model, data, qp, vp = self.model, self._dyn, self._dyn_q, self._dyn_v
+        qp[self._to_pin] = q
+        vp[self._to_pin] = qd
+        upper = pin.crba(model, data, qp)              # data.M: the upper triangle only
+        symmetric_from_upper(upper, self._from_pin, M_out)
+        tau = pin.rnea(model, data, qp, vp, self._dyn_a)
+        h_out[:] = tau[self._from_pin]
 
     def inverse_dynamics(self, q, qd, qdd) -> np.ndarray:
         """RNEA tau = M(q) qdd + C(q, qd) qd + g(q) [N m], (n,)."""

@@ -1,0 +1,58 @@
+"""ik.torque_limits: the applied move's torque within the URDF's effort limits (ideal plant)."""
+import numpy as np
+import pytest
+
+from predictive_ik import load_config
+from predictive_ik.core import make_controller, run_closed_loop
+from predictive_ik.errors import ConfigError
+from predictive_ik.evaluation.metrics import reference_torque
+from predictive_ik.paths import distance_to_path, path_x1, Trajectory
+from predictive_ik.robot.kinematics import default_kinematics
+from predictive_ik.robot.static_ik import static_ik
+
+CFG = load_config()
+LIMIT_TOL = 1e-6
+
+
+@pytest.fixture(scope='module')
+def kin():
+    return default_kinematics(CFG)
+
+
+def _run(kin, formulation, torque, t_tot=2.0):
+    cfg = CFG.with_ik(formulation=formulation, torque_limits=torque)
+    ctl = make_controller(kin, cfg.robot, cfg.ik, cfg.solver)
+    path = path_x1()
+    log = run_closed_loop(ctl, Trajectory(path, t_tot), static_ik(kin, cfg.robot, path.start))
+    tau = reference_torque(kin.inverse_dynamics, log.q, log.qd, log.qdd)
+    return ctl, log, tau / kin.effort_limit, distance_to_path(path, log.tcp)
+
+
+@pytest.mark.parametrize('formulation', ['weighted', 'hierarchical'])
+def test_every_applied_move_is_torque_feasible(kin, formulation):
+    """With the torque rows the applied moves are torque-feasible, and the path is kept.
+
+    X1 at 2 s asks planar_1 for 1.19 / 1.09 times its 800 N m without the rows (measured,
+    weighted / hierarchical; e_max 6.1e-5 / 4.2e-5 m, with the rows 5.8e-5 / 4.2e-5 m). With
+    them, M(q_k-1) u_k + h(q_k-1, qd_k-1) is within tau_max on every tick (the state of the row
+    before is the one the move starts from).
+    """
+    _, log0, ratio0, _ = _run(kin, formulation, False)
+    assert np.abs(ratio0).max() > 1.05                  # the case does ask for more
+    ctl, log, ratio, e = _run(kin, formulation, True)
+    assert np.abs(ratio).max() <= 1.0 + LIMIT_TOL, np.abs(ratio).max()
+    assert log.sigma[-1] >= 2.0 and ctl.stats.failures == 0
+    assert np.all(np.abs(log.qdd) <= CFG.robot.qdd_max + LIMIT_TOL)
+    assert np.all(np.abs(log.qd) <= CFG.robot.qd_max + LIMIT_TOL)
+    assert e.max() <= 2e-4, e.max()
+
+
+def test_torque_rows_need_acceleration_moves(kin):
+    with pytest.raises(ConfigError, match='ik.torque_limits'):
+        CFG.with_ik(torque_limits='yes')
+    cfg = CFG.with_ik(order=3, torque_limits=True)    # jerk moves: the rows do not apply
+    r3 = make_controller(kin, cfg.robot, cfg.ik, cfg.solver)
+    assert r3.qp.torque_rows.stop == r3.qp.torque_rows.start
+    cfg = CFG.with_ik(method='local', torque_limits=True)
+    local = make_controller(kin, cfg.robot, cfg.ik, cfg.solver)
+    assert local.qp.torque_rows.stop == local.qp.torque_rows.start   # the paper's baseline
