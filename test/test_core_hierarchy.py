@@ -119,9 +119,9 @@ def _kkt_gap(qp, x, level, earlier, active_tol=1e-6):
     g = R_k' (R_k x - b_k) is -(sum of lambda_i a_i over the active rows, with the sign of
     their side) - sum R_j' mu_j. The multipliers are fitted by bounded least squares
     (scipy.optimize.lsq_linear); the return value is |M theta + g| / |R_k|, in the units of
-    the level's residual (0: optimal).
+    the level's residual (0: optimal). Every row of the QP counts, the torque rows too.
     """
-    d, nc = qp.data, qp.n_fixed
+    d, nc = qp.data, qp.n_rows
     A, lo, hi = d.A[:nc], d.l[:nc], d.u[:nc]
     Ax = A @ x
     scale = np.maximum(np.linalg.norm(A, axis=1), 1e-12)
@@ -148,7 +148,7 @@ def _secondary_excess(qp, x, share):
     space. Returned relative to 1 + the minimum (0: x is the level's optimum).
     """
     import daqp
-    d, nc = qp.data, qp.n_fixed
+    d, nc = qp.data, qp.n_rows
     R3, b3 = qp.R[qp.level_rows['secondary']], qp.b[qp.level_rows['secondary']]
     R4, b4 = qp.R[qp.level_rows['smoothing']], qp.b[qp.level_rows['smoothing']]
     H = R3.T @ R3 + share * R4.T @ R4
@@ -190,10 +190,10 @@ def test_levels_are_lexicographically_optimal(kin, q_x1):
         qp, x = ctl.qp, ctl.x
         assert ctl.cmd.status == 'ok', ctl.cmd.status
         d = qp.data
-        Ax = d.A[:qp.n_fixed] @ x
+        Ax = d.A[:qp.n_rows] @ x
         # level k may pass a bound by k LEVEL_SLACK (3e-7 in all, inside BOUND_MARGIN = 1e-6)
         tol = 3 * LEVEL_SLACK + 1e-9
-        assert np.all(Ax <= d.u[:qp.n_fixed] + tol) and np.all(Ax >= d.l[:qp.n_fixed] - tol)
+        assert np.all(Ax <= d.u[:qp.n_rows] + tol) and np.all(Ax >= d.l[:qp.n_rows] - tol)
         for j, level in enumerate(LEVELS):
             if level == 'secondary':
                 share = CFG.ik.smoothing / CFG.ik.weights[2]

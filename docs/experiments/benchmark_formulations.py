@@ -504,9 +504,10 @@ def make_case(ticks: int = DEFAULT_TICKS, start: int = DEFAULT_START):
     """Set up the shipped controller on X1, T_tot = 1 s, and its snapshots.
 
     At p = 3 (the shipped default is p = 5, docs/motion_quality.md): the
-    figures of docs/solver.md were measured there.
+    figures of docs/solver.md were measured there. Without the torque rows of
+    ik.torque_limits (the sparse form here has none; they came later).
     """
-    cfg = load_config().with_ik(instants=3)
+    cfg = load_config().with_ik(instants=3, torque_limits=False)
     kin = default_kinematics(cfg)
     path = path_x1()
     ctl = make_controller(kin, cfg.robot, cfg.ik, cfg.solver)
