@@ -320,6 +320,8 @@ def main(argv=None) -> int:
                         'SCHED_FIFO 20, pinned where there are spare CPUs); the probe keeps '
                         'its settings')
     p.add_argument('--lock-memory', action='store_true', help='the nodes lock their memory')
+    p.add_argument('--ik-param', action='append', default=[], metavar='NAME:=VALUE',
+                   help='extra ik_node parameter, e.g. ik.torque_limits:=false (repeatable)')
     for name in ('sim', 'ik', 'probe'):
         p.add_argument(f'--cpus-{name}', default=AUTO, metavar='LIST',
                        help=f'pin the {name} process to these CPUs (e.g. 1), "" = no pinning; '
@@ -368,6 +370,8 @@ def main(argv=None) -> int:
     # a path resent after a stop (drift, stale state) starts where the robot stopped: it gets an
     # approach instead of a rejection, so the IK keeps stepping on a trajectory all the window
     ik_args += ['-p', f'max_start_distance:={args.max_start_distance}']
+    for param in args.ik_param:
+        ik_args += ['-p', param]
     if args.relaxed:
         ik_args += ['-p', f'state_timeout:={DEMO_STATE_TIMEOUT}',
                     '-p', f'drift_tolerance:={DEMO_DRIFT_TOLERANCE}']
