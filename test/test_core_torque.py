@@ -56,3 +56,26 @@ def test_torque_rows_need_acceleration_moves(kin):
     cfg = CFG.with_ik(method='local', torque_limits=True)
     local = make_controller(kin, cfg.robot, cfg.ik, cfg.solver)
     assert local.qp.torque_rows.stop == local.qp.torque_rows.start   # the paper's baseline
+
+
+def test_torque_bounds_against_brute_force():
+    """Rows no move in the box can push over their limit are unbounded; the rest exact."""
+    from predictive_ik.core.kernels import torque_bounds
+    rng = np.random.default_rng(5)
+    p, n = 3, 4
+    M = rng.uniform(-2.0, 2.0, (p, n, n))
+    h = rng.uniform(-5.0, 5.0, (p, n))
+    tau_max = np.array([10.0, 40.0, np.inf, 25.0])        # joint 2: no effort limit
+    qdd_max = np.full(n, 3.0)
+    lo, hi = np.zeros((p, n)), np.zeros((p, n))
+    torque_bounds(M, h, tau_max, qdd_max, 1e-6, lo, hi)
+    for i in range(p):
+        for j in range(n):
+            reach = np.abs(M[i, j]) @ qdd_max + abs(h[i, j])
+            if reach <= tau_max[j] - 1e-6:
+                assert lo[i, j] == -np.inf and hi[i, j] == np.inf
+            else:
+                assert hi[i, j] == pytest.approx(tau_max[j] - 1e-6 - h[i, j])
+                assert lo[i, j] == pytest.approx(-tau_max[j] + 1e-6 - h[i, j])
+    assert np.all(np.isinf(hi[:, 2]))                    # never bounded
+    assert np.isfinite(hi).any() and np.isinf(hi).any()  # both kinds occur here

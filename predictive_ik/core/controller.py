@@ -157,10 +157,10 @@ class PredictiveIK:
         self._torque = (bool(getattr(ik, 'torque_limits', False)) and self.limits_torque
                         and ik.order == 2)
         if self._torque:
-            self._tau_max = np.ascontiguousarray(kin.effort_limit)
-            if not np.all(self._tau_max > 0.0):
-                raise InputError(f'ik.torque_limits needs positive URDF effort limits, got '
-                                 f'{self._tau_max}')
+            # a joint without an effort limit in the URDF (0, as URDF readers fill it in)
+            # has no torque row
+            effort = np.asarray(kin.effort_limit, dtype=float)
+            self._tau_max = np.where(np.isfinite(effort) & (effort > 0.0), effort, np.inf)
             n_i = len(tau)
             self._M = np.zeros((n_i, self.n, self.n))
             self._bias = np.zeros((n_i, self.n))
