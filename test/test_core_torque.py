@@ -79,3 +79,17 @@ def test_torque_bounds_against_brute_force():
                 assert lo[i, j] == pytest.approx(-tau_max[j] + 1e-6 - h[i, j])
     assert np.all(np.isinf(hi[:, 2]))                    # never bounded
     assert np.isfinite(hi).any() and np.isinf(hi).any()  # both kinds occur here
+
+
+def test_dynamics_in_place_against_pinocchio_calls(kin):
+    """Kinematics.dynamics (the 1 ms path's M and h) = mass_matrix, inverse_dynamics at 0."""
+    rng = np.random.default_rng(11)
+    M, h = np.zeros((kin.n, kin.n)), np.zeros(kin.n)
+    for _ in range(5):
+        q, qd = rng.uniform(-1.5, 1.5, kin.n), rng.uniform(-1.0, 1.0, kin.n)
+        kin.dynamics(q, qd, M, h)
+        np.testing.assert_allclose(M, kin.mass_matrix(q), rtol=0, atol=1e-12)
+        np.testing.assert_allclose(h, kin.inverse_dynamics(q, qd, np.zeros(kin.n)), rtol=0,
+                                   atol=1e-12)
+        assert np.array_equal(M, M.T)
+    assert np.array_equal(kin.effort_limit, [800, 500, 320, 320, 176, 176, 110, 40, 40])

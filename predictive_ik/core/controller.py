@@ -135,7 +135,7 @@ class PredictiveIK:
     #: (20)'s secondary level weighs w4 as (21) (WEIGHTED_SECONDARY_LEVEL); the local method
     #: keeps the strict level of the paper's baseline
     weighs_secondary = True
-    #: ik.torque_limits bounds the applied move's torque; the local method stays the paper's
+    #: ik.torque_limits bounds every move's torque; the local method stays the paper's
     limits_torque = True
 
     def __init__(self, kin, robot: RobotConfig, ik: IKConfig, solver: SolverConfig,

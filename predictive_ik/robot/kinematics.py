@@ -375,12 +375,12 @@ class Kinematics:
         M_out (n, n) and h_out (n,) are the caller's buffers.
         """
         model, data, qp, vp = self.model, self._dyn, self._dyn_q, self._dyn_v
-        qp[self._to_pin] = q
-        vp[self._to_pin] = qd
+        np.put(qp, self._to_pin, q)                    # in place: q_pin[perm] = q
+        np.put(vp, self._to_pin, qd)
         upper = pin.crba(model, data, qp)              # data.M: the upper triangle only
         symmetric_from_upper(upper, self._from_pin, M_out)
         tau = pin.rnea(model, data, qp, vp, self._dyn_a)
-        h_out[:] = tau[self._from_pin]
+        np.take(tau, self._from_pin, out=h_out)
 
     def inverse_dynamics(self, q, qd, qdd) -> np.ndarray:
         """RNEA tau = M(q) qdd + C(q, qd) qd + g(q) [N m], (n,)."""
