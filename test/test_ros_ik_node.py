@@ -176,6 +176,11 @@ def test_parameters_have_ranges(env):
     assert ik.ctl.cfg.formulation == 'weighted'
     assert ik.set_parameters([Parameter('ik.clik_gain', value=150.0)])[0].successful
     assert env.spin_until(lambda: ik.ctl.cfg.clik_gain == 150.0, TIMEOUT)
+    rows = ik.ctl.qp.torque_rows               # shipped: the torque rows are on
+    assert rows.stop - rows.start == ik.ctl.qp.p * ik.ctl.n
+    assert ik.set_parameters([Parameter('ik.torque_limits', value=False)])[0].successful
+    assert env.spin_until(lambda: not ik.ctl.cfg.torque_limits, TIMEOUT)
+    assert ik.ctl.qp.torque_rows.stop == ik.ctl.qp.torque_rows.start
 
 
 def test_stalled_timing_law_is_warned_once(env):
