@@ -199,7 +199,8 @@ class DaqpBackend:
     def solve(self, x_out: np.ndarray, update_a: bool = True) -> QPResult:
         """Solve the current values of data; the solution is written into x_out.
 
-        update_a=False promises that A did not change (the weighted form). The stateless call
+        update_a=False promises that A did not change (the weighted form without torque
+        rows); with True only the dynamic rows are copied again. The stateless call
         is used: daqp.Model keeps the arrays given at set-up and rescales them in place, so
         in-place updates went wrong (bounds ignored, daqp 0.11); with fresh copies it was right
         but no faster (185 against 170 us, measured).
@@ -253,6 +254,8 @@ def reduce_problem(P, reg, H, A, u, lo, reach, nb, ns, sel, sel_new, n_sel, upda
                    bl, sense, lam, lam_full):
     """Write the tick's reduced problem for DAQP and keep the multipliers with their rows.
 
+    update_a: the dynamic rows' values (rows >= ns) may have changed; static rows never do.
+
     H = P + reg I (P is kept symmetric by its owner). The problem is the box, the static rows
     that can bind and the bounded dynamic rows, of A x in [lo, u]. A static row i in [nb, ns)
     is kept when reach[0, i - nb] > u[i] or reach[1, i - nb] < lo[i]; a dynamic row
@@ -300,11 +303,17 @@ def reduce_problem(P, reg, H, A, u, lo, reach, nb, ns, sel, sel_new, n_sel, upda
         bu[k] = u[row]
         bl[k] = lo[row]
         sense[k] = DAQP_EQUALITY if row >= ns and u[row] - lo[row] < EQUALITY_GAP else 0
-    if update_a or changed:
+    if changed:                      # new rows in new places: copy them all
         for k in range(nb, n):
             row = sel[k]
             for j in range(A.shape[1]):
                 Ag[k - nb, j] = A[row, j]
+    elif update_a:                   # the static rows' values never change: the others only
+        for k in range(nb, n):
+            row = sel[k]
+            if row >= ns:
+                for j in range(A.shape[1]):
+                    Ag[k - nb, j] = A[row, j]
     return n
 
 

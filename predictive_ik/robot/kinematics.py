@@ -171,6 +171,7 @@ class Kinematics:
         self._aux = self.model.createData()       # convenience calls never touch self.data
         self._dyn = self.model.createData()       # dynamics() of the 1 ms path
         self._dyn_q, self._dyn_v, self._dyn_a = (np.zeros(self.n) for _ in range(3))
+        self._dyn_M = np.zeros((self.n, self.n))
         self.x = np.zeros((max_batch, 3))
         self.R = np.zeros((max_batch, 3, 3))
         self.J = np.zeros((max_batch, 6, self.n))
@@ -374,13 +375,22 @@ class Kinematics:
         For the 1 ms path: q, qd are (n,) finite values in joint_names order (not checked);
         M_out (n, n) and h_out (n,) are the caller's buffers.
         """
-        model, data, qp, vp = self.model, self._dyn, self._dyn_q, self._dyn_v
-        np.put(qp, self._to_pin, q)                    # in place: q_pin[perm] = q
-        np.put(vp, self._to_pin, qd)
-        upper = pin.crba(model, data, qp)              # data.M: the upper triangle only
-        symmetric_from_upper(upper, self._from_pin, M_out)
+        model, data = self.model, self._dyn
+        if self._identity:
+            qp, vp = q, qd
+        else:
+            qp, vp = self._dyn_q, self._dyn_v
+            np.put(qp, self._to_pin, q)                # in place: q_pin[perm] = q
+            np.put(vp, self._to_pin, qd)
+        # data.M holds the upper triangle only; copied into our own buffer first (a numba call
+        # on pinocchio's array took 8 us to dispatch, on ours 0.3 us)
+        np.copyto(self._dyn_M, pin.crba(model, data, qp))
+        symmetric_from_upper(self._dyn_M, self._from_pin, M_out)
         tau = pin.rnea(model, data, qp, vp, self._dyn_a)
-        np.take(tau, self._from_pin, out=h_out)
+        if self._identity:
+            np.copyto(h_out, tau)
+        else:
+            np.take(tau, self._from_pin, out=h_out)
 
     def inverse_dynamics(self, q, qd, qdd) -> np.ndarray:
         """RNEA tau = M(q) qdd + C(q, qd) qd + g(q) [N m], (n,)."""
