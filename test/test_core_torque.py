@@ -93,3 +93,17 @@ def test_dynamics_in_place_against_pinocchio_calls(kin):
                                    atol=1e-12)
         assert np.array_equal(M, M.T)
     assert np.array_equal(kin.effort_limit, [800, 500, 320, 320, 176, 176, 110, 40, 40])
+
+
+def test_infeasible_torque_rows_are_released_not_braked(kin):
+    """Limits no move can meet (1 mN m against gravity): each tick is solved without them."""
+    cfg = CFG.with_ik(formulation='weighted')
+    ctl = make_controller(kin, cfg.robot, cfg.ik, cfg.solver)
+    path = path_x1()
+    ctl.start(Trajectory(path, 2.0), static_ik(kin, cfg.robot, path.start))
+    ctl._tau_max[:] = 1e-3                   # the rows' bounds then exclude every move
+    for _ in range(50):
+        cmd = ctl.step()
+        assert np.all(np.abs(cmd.qdd) <= CFG.robot.qdd_max + LIMIT_TOL)
+    assert ctl.stats.torque_releases >= 40, ctl.stats
+    assert ctl.stats.brakes == 0 and ctl.stats.failures == 0

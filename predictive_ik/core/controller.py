@@ -154,8 +154,7 @@ class PredictiveIK:
         move_rate = self.bounds_move_rate and ik.order >= 2
         #: the moves' torque rows, -tau_max <= M(q_i) u_i + h(q_i, qd_i) <= tau_max
         # (r = 2 only: at r = 3 the moves are jerks, and r = 1 has no acceleration)
-        self._torque = (bool(getattr(ik, 'torque_limits', False)) and self.limits_torque
-                        and ik.order == 2)
+        self._torque = ik.torque_limits and self.limits_torque and ik.order == 2
         if self._torque:
             # a joint without an effort limit in the URDF (0, as URDF readers fill it in)
             # has no torque row
@@ -489,7 +488,7 @@ class PredictiveIK:
         kernels.predict_configurations(self._Ls1, self.z, self._half_F1, self.plan,
                                        self._plan_prev, self._Vd)
         Q, V, kin = self._Q, self._Vd, self.kin
-        V[0] = self.z[:, 1]
+        V[0] = self.z[:, 1]         # the kernel wrote q there; the first move starts at qd0
         for i in range(self._M.shape[0]):
             kin.dynamics(Q[i], V[i], self._M[i], self._bias[i])
         self.qp.set_torque(self._M, self._bias, self._tau_max)

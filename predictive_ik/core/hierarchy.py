@@ -652,14 +652,14 @@ class NullSpaceHierarchy:
         self._daqp = daqp
         self.qp, self.levels, self.first = qp, tuple(levels), first
         d = qp.data
-        nv, nc = qp.nv, getattr(qp, 'n_rows', qp.n_fixed)
+        nv, nc = qp.nv, qp.n_rows
         self.nv, self.nc = nv, nc
         self._C = np.ascontiguousarray(d.A[:nc])          # box and (22)/(26): constant values
         csr = sp.csr_matrix(self._C)                        # kron-structured: few per row
         self._c_ptr, self._c_col, self._c_val = csr.indptr, csr.indices, csr.data
         # the torque rows (qp.set_torque) change every tick: n entries a row (its move's
         # columns, in order), the same order as qp.torque_values; refreshed in solve
-        tq = getattr(qp, 'torque_rows', slice(nc, nc))
+        tq = qp.torque_rows
         self._tq_vals = self._tq_src = None
         if tq.stop > tq.start:
             a, b = int(self._c_ptr[tq.start]), int(self._c_ptr[tq.stop])
@@ -671,9 +671,8 @@ class NullSpaceHierarchy:
             pos, neg = np.maximum(G, 0.0), np.minimum(G, 0.0)
             self._reach_hi = np.nan_to_num(pos @ box_hi + neg @ box_lo, nan=np.inf)
             self._reach_lo = np.nan_to_num(pos @ box_lo + neg @ box_hi, nan=-np.inf)
-        if self._tq_vals is not None:                       # never screened
-            self._reach_hi[tq.start - nv:] = np.inf
-            self._reach_lo[tq.start - nv:] = -np.inf
+        self._reach_hi[tq.start - nv:] = np.inf             # the torque rows: never screened
+        self._reach_lo[tq.start - nv:] = -np.inf
         self._screen = np.zeros(nc, dtype=np.bool_)
         self._folded_rows = np.asarray(qp.folded_rows, dtype=np.intp)
         self._NT = np.zeros((nv, nv))    # rows: the basis vectors of the null spaces (x-space)
