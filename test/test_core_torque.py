@@ -6,7 +6,7 @@ from predictive_ik import load_config
 from predictive_ik.core import make_controller, run_closed_loop
 from predictive_ik.errors import ConfigError
 from predictive_ik.evaluation.metrics import reference_torque
-from predictive_ik.paths import distance_to_path, path_x1, Trajectory
+from predictive_ik.paths import distance_to_path, path_x1, path_x2, Trajectory
 from predictive_ik.robot.kinematics import default_kinematics
 from predictive_ik.robot.static_ik import static_ik
 
@@ -107,3 +107,76 @@ def test_infeasible_torque_rows_are_released_not_braked(kin):
         assert np.all(np.abs(cmd.qdd) <= CFG.robot.qdd_max + LIMIT_TOL)
     assert ctl.stats.torque_releases >= 40, ctl.stats
     assert ctl.stats.brakes == 0 and ctl.stats.failures == 0
+
+
+def _brake_ratios(kin, torque):
+    """Hold X2 at 1.2 s at sigma = 0.84 s (shipped form): the brake's torque over tau_max."""
+    cfg = CFG.with_ik(torque_limits=torque)
+    ctl = make_controller(kin, cfg.robot, cfg.ik, cfg.solver)
+    path = path_x2()
+    ctl.start(Trajectory(path, 1.2), static_ik(kin, cfg.robot, path.start))
+    while ctl.cmd.sigma < 0.84:
+        ctl.step()
+    ctl.hold()
+    ratios = []
+    for tick in range(400):
+        q0, qd0 = ctl.z[:, 0].copy(), ctl.z[:, 1].copy()
+        cmd = ctl.step()
+        ratios.append(np.abs(kin.inverse_dynamics(q0, qd0, cmd.u)) / kin.effort_limit)
+        assert ctl.limits.violation(ctl.z) <= LIMIT_TOL
+        if np.abs(cmd.qd).max() < 1e-9:
+            break
+    return ctl, np.array(ratios), tick
+
+
+def test_the_brake_stays_within_the_torque_limits(kin):
+    """hold() mid-path: the stopping move is cut into tau_max, and the arm still stops.
+
+    Measured: without the cut the brake asks planar_1 for up to 1.21 times its torque (83
+    ticks over), and on the MuJoCo plant the joints then lag the reference by up to 2.8e-2 rad
+    (2.6e-3 rad with the cut); the reference comes to rest 164 ms after the hold (150).
+    """
+    _, ratio0, _ = _brake_ratios(kin, False)
+    assert ratio0.max() > 1.1                            # the case does ask for more
+    ctl, ratio, ticks = _brake_ratios(kin, True)
+    assert ratio.max() <= 1.0 + LIMIT_TOL, ratio.max()
+    assert ticks < 250 and ctl.stats.torque_limited_brakes > 10
+
+
+def test_torque_feasible_brake_against_brute_force():
+    """The largest fraction of the stop within the torque rows; the position limits first."""
+    from predictive_ik.core.kernels import torque_feasible_brake
+    rng = np.random.default_rng(3)
+    n, T = 4, 1e-3
+    q_lo, q_hi = np.full(n, -2.0), np.full(n, 2.0)
+    fractions, n_floored = [], 0
+    for _ in range(400):
+        tau_max = np.array([10.0, 40.0, np.inf, 25.0]) * rng.uniform(0.5, 5.0)
+        A = rng.uniform(-1.0, 1.0, (n, n))
+        M = A @ A.T + 2.0 * np.eye(n)
+        h = rng.uniform(-8.0, 8.0, n)
+        q, qd = rng.uniform(-1.99, 1.99, n), rng.uniform(-1.0, 1.0, n)
+        u0 = np.clip(-qd / T, -12.0, 12.0)
+        u = u0.copy()
+        frac = torque_feasible_brake(u, M, h, tau_max, q, qd, q_lo, q_hi, T)
+        fractions.append(frac)
+        tau = M @ u + h
+        ok = np.abs(h) < tau_max             # rows the fraction can help
+        far = np.where(qd > 0, q_hi - q, q - q_lo) - T * np.abs(qd)
+        need = np.where(far > 0, qd ** 2 / (2 * np.maximum(far, 1e-300)), np.inf)
+        floored = need > frac * np.abs(u0)
+        if frac == 1.0:
+            assert np.array_equal(u, u0)
+            continue
+        assert np.all(np.sign(u) == np.sign(u0))
+        free = ~floored
+        n_floored += floored.any()
+        np.testing.assert_allclose(u[free], frac * u0[free], rtol=1e-12, atol=1e-15)
+        np.testing.assert_allclose(np.abs(u[floored]), np.minimum(need, np.abs(u0))[floored],
+                                   rtol=1e-12)
+        if not floored.any():
+            assert np.all(np.abs(tau[ok]) <= tau_max[ok] * (1 + 1e-12))
+            # the largest such fraction: a little more of the move breaks a row
+            over = np.abs(M @ (frac * (1 + 1e-6) * u0) + h)
+            assert np.any(over[ok] > tau_max[ok])
+    assert min(fractions) < 0.9 and max(fractions) == 1.0 and n_floored > 5, n_floored

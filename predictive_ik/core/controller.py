@@ -112,6 +112,8 @@ class Stats:
     #: infeasible with the rest
     torque_releases: int = 0
     brakes: int = 0
+    #: braking ticks whose stopping move was cut into the torque limits (ik.torque_limits)
+    torque_limited_brakes: int = 0
     statuses: dict = field(default_factory=dict)
 
 
@@ -372,6 +374,8 @@ class PredictiveIK:
     def _brake(self, status: str) -> None:
         self.cmd.ok = status == 'idle'
         braking_input(self.z, self.limits, self.T, self._u)
+        if self._torque:    # the stop is a move too: cut into the torque limits
+            self._brake_torque()
         self.integrator.step(self.z, self._u)
         self.plan[:] = 0.0
         self.cmd.s = 0.0
@@ -379,6 +383,18 @@ class PredictiveIK:
         self.cmd.status = status
         if status != 'idle':
             self.stats.brakes += 1
+
+    def _brake_torque(self) -> None:
+        """Cut the stopping move into the torque limits (kernels.torque_feasible_brake)."""
+        q, qd, M, h = self._Q[0], self._Vd[0], self._M[0], self._bias[0]     # buffers
+        q[:] = self.z[:, 0]
+        qd[:] = self.z[:, 1]
+        self.kin.dynamics(q, qd, M, h)
+        frac = kernels.torque_feasible_brake(self._u, M, h, self._tau_max, q, qd,
+                                             self.limits.lower[0], self.limits.upper[0],
+                                             self.T)
+        if frac < 1.0:
+            self.stats.torque_limited_brakes += 1
 
     def _safety_rows(self):
         """Return (C, h): the limit rows C z <= h of a state z, (10)-(11) and (23)-(24).

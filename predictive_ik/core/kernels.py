@@ -399,3 +399,49 @@ def torque_bounds(M, h, tau_max, qdd_max, margin, lo, hi):
             else:
                 hi[i, j] = tau_max[j] - margin - h[i, j]
                 lo[i, j] = -tau_max[j] + margin - h[i, j]
+
+
+@njit(**JIT)
+def torque_feasible_brake(u, M, h, tau_max, q, qd, q_lo, q_hi, period):
+    """Scale the stopping move u (limits.braking_input) into the torque limits, in place.
+
+    The brake keeps its direction and is cut to the largest fraction a in [0, 1] with
+    -tau_max <= a M u + h <= tau_max (rows whose bias alone is over the limit, |h_j| >=
+    tau_max_j, are left out: no fraction of the move helps them). A joint that could then not
+    stop before its position limit keeps the deceleration that does stop it,
+
+        |u_j| >= qd_j^2 / (2 (d_j - T |qd_j|)),  d_j = its distance to the limit ahead,
+
+    up to its own |u_j| (the limits come before the torque).
+
+    Args:
+        u: (n,) stopping move [rad/s^2], overwritten.
+        M: (n, n) inertia and h: (n,) bias [N m] at the state (q, qd) where u starts.
+        tau_max: (n,) torque limits [N m] (inf: none).
+        q, qd: (n,) the state [rad, rad/s]; q_lo, q_hi: (n,) position limits [rad].
+        period: T [s].
+    Returns:
+        the fraction a (1: the move was within the torque limits).
+    """
+    n = u.shape[0]
+    frac = 1.0
+    for j in range(n):
+        if not abs(h[j]) < tau_max[j]:
+            continue
+        a = 0.0
+        for k in range(n):
+            a += M[j, k] * u[k]
+        if a > 0.0 and a + h[j] > tau_max[j]:
+            frac = min(frac, (tau_max[j] - h[j]) / a)
+        elif a < 0.0 and a + h[j] < -tau_max[j]:
+            frac = min(frac, (-tau_max[j] - h[j]) / a)
+    if frac >= 1.0:
+        return 1.0
+    frac = max(frac, 0.0)
+    for j in range(n):
+        full = abs(u[j])
+        ahead = q_hi[j] - q[j] if qd[j] > 0.0 else q[j] - q_lo[j]
+        room = ahead - period * abs(qd[j])
+        need = full if room <= 0.0 else qd[j] * qd[j] / (2.0 * room)
+        u[j] *= max(frac, min(need, full) / full) if full > 0.0 else 0.0
+    return frac
