@@ -11,11 +11,11 @@ Usage (from the repository root)::
 
 Run it under ``flock /tmp/bench.lock`` on a shared machine so that benchmarks never overlap.
 
-Default scheduling (the best measured): both nodes under SCHED_FIFO priority 20 (refused
+Default scheduling (the best measured): both nodes under SCHED_RR priority 20 (refused
 without CAP_SYS_NICE: normal scheduling, a warning), ik_node pinned alone to the last CPU,
-sim_node and the probe to the first, the probe under SCHED_FIFO 30 (above the nodes: its
+sim_node and the probe to the first, the probe under SCHED_RR 30 (above the nodes: its
 short callbacks preempt sim_node, so that its arrival times are not its own queueing; see
-PROBE_RT_PRIORITY). The nodes' own defaults are the same (SCHED_FIFO 20, ik_node on the last
+PROBE_RT_PRIORITY). The nodes' own defaults are the same (SCHED_RR 20, ik_node on the last
 CPU, sim_node on the first); ``--node-defaults`` passes them no scheduling flag at all, and
 ``--rt-priority 0 --cpus-sim '' --cpus-ik ''`` measures normal scheduling. The IK tick
 stamps are the node's own timing, and the goal is judged on them.
@@ -80,7 +80,7 @@ MAX_START_DISTANCE = 2.0
 #: Default scheduling, the best measured here (30 s runs, IK ticks on time by their stamps:
 #: no pinning, normal priority 90.7-97.7 %; FIFO 20 98.3 %; FIFO 20 and this layout 99.0-99.3 %).
 RT_PRIORITY = 20
-#: SCHED_FIFO priority of the probe: above the nodes, so that its arrival times are the
+#: Real-time priority of the probe: above the nodes, so that its arrival times are the
 #: nodes' output and not its own queueing (its callbacks only read a clock and append). Measured
 #: (30 s runs): commands on time at the probe 99.77-99.94 % at 30, 98.42-99.90 % at 10 (below
 #: sim_node, which then preempts it), 99.31 % at normal priority; the sim's own stamps were
@@ -308,16 +308,16 @@ def main(argv=None) -> int:
     p.add_argument('--probe-nice', type=int, default=0,
                    help='extra niceness increment of the probe only')
     p.add_argument('--probe-rt-priority', type=int, default=PROBE_RT_PRIORITY, metavar='N',
-                   help='SCHED_FIFO priority of the probe (0 = normal scheduling; default '
+                   help='SCHED_RR priority of the probe (0 = normal scheduling; default '
                         '%(default)s, above the nodes: a measuring instrument that is not '
                         'kept waiting)')
     p.add_argument('--rt-priority', type=int, default=RT_PRIORITY, metavar='N',
-                   help='SCHED_FIFO priority of sim_node and ik_node (their --rt-priority; '
+                   help='SCHED_RR priority of sim_node and ik_node (their --rt-priority; '
                         '0 = normal scheduling; default '
                         '%(default)s)')
     p.add_argument('--node-defaults', action='store_true',
                    help='pass no scheduling flags to the nodes (their own defaults: '
-                        'SCHED_FIFO 20, pinned where there are spare CPUs); the probe keeps '
+                        'SCHED_RR 20, pinned where there are spare CPUs); the probe keeps '
                         'its settings')
     p.add_argument('--lock-memory', action='store_true', help='the nodes lock their memory')
     p.add_argument('--ik-param', action='append', default=[], metavar='NAME:=VALUE',
@@ -359,7 +359,7 @@ def main(argv=None) -> int:
     from predictive_ik.ros.send_path import path_message, resolve_path, sample_path
 
     def node_argv(name, cpus):
-        # the nodes default to SCHED_FIFO and auto pinning: pass every value, '' and 0 too
+        # the nodes default to SCHED_RR and auto pinning: pass every value, '' and 0 too
         return [executable(name), '--executor', args.executor] + ([] if args.node_defaults else [
             '--cpus', cpus, '--rt-priority', str(args.rt_priority)]) + (
             ['--lock-memory'] if args.lock_memory else [])

@@ -22,7 +22,8 @@ from trajectory_msgs.msg import JointTrajectoryPoint
 from predictive_ik.demo import (DEMO_DRIFT_TOLERANCE, DEMO_STATE_TIMEOUT, executable,
                                 NodeProcess, ros_environment)
 from predictive_ik.errors import InputError
-from predictive_ik.ros.runner import EXECUTORS, make_executor, parse_cpus, set_rt_priority
+from predictive_ik.ros.runner import (EXECUTORS, make_executor, parse_cpus, RT_POLICY,
+                                      set_rt_priority)
 from predictive_ik.ros.send_path import path_message, resolve_path, sample_path
 from ros_harness import RosEnv
 
@@ -53,9 +54,9 @@ def test_parse_cpus():
 
 #: Run the snippet in a fresh interpreter: the real-time settings stay out of the test process.
 _RT_SNIPPET = (
-    'import os, sys; from predictive_ik.ros.runner import RT_PRIORITY, resolve_cpus, '
+    'import os, sys; from predictive_ik.ros.runner import RT_POLICY, RT_PRIORITY, resolve_cpus, '
     'set_rt_priority; ok = set_rt_priority(RT_PRIORITY, "ik_node"); '
-    'print(ok, os.sched_getscheduler(0) == os.SCHED_FIFO, resolve_cpus("auto", ok, "last"), '
+    'print(ok, os.sched_getscheduler(0) == RT_POLICY, resolve_cpus("auto", ok, "last"), '
     'resolve_cpus("auto", ok, "first"), resolve_cpus("", ok, "last"))')
 
 
@@ -67,7 +68,7 @@ def _rt_subprocess(prefix=()):
 
 
 def test_real_time_by_default_where_permitted():
-    # SCHED_FIFO at RT_PRIORITY (this test runs as root here); pinned to a CPU of its own
+    # SCHED_RR at RT_PRIORITY (this test runs as root here); pinned to a CPU of its own
     out, err = _rt_subprocess()
     allowed = sorted(os.sched_getaffinity(0))
     if os.geteuid() != 0:
@@ -78,19 +79,18 @@ def test_real_time_by_default_where_permitted():
 
 
 _PROMOTE_SNIPPET = (
-    'import os, threading; from predictive_ik.ros.runner import RT_PRIORITY, normal_priority, '
-    'promote_threads; ev = threading.Event(); ids = {}\n'
+    'import os, threading; from predictive_ik.ros.runner import RT_POLICY, RT_PRIORITY, '
+    'normal_priority, promote_threads; ev = threading.Event(); ids = {}\n'
     'def plain(): ids["plain"] = threading.get_native_id(); ev.wait()\n'
     'def worker(): normal_priority(); ids["worker"] = threading.get_native_id(); ev.wait()\n'
     'ts = [threading.Thread(target=f) for f in (plain, worker)]; [t.start() for t in ts]\n'
     'while len(ids) < 2: pass\n'
-    'n = promote_threads(RT_PRIORITY); fifo = lambda t: os.sched_getscheduler(t) == '
-    'os.SCHED_FIFO\n'
-    'print(n, fifo(0), fifo(ids["plain"]), fifo(ids["worker"])); ev.set()')
+    'n = promote_threads(RT_PRIORITY); rt = lambda t: os.sched_getscheduler(t) == RT_POLICY\n'
+    'print(n, rt(0), rt(ids["plain"]), rt(ids["worker"])); ev.set()')
 
 
 def test_promote_threads_moves_every_thread_but_the_workers():
-    """The node's start runs at normal priority; then all its threads go under SCHED_FIFO."""
+    """The node's start runs at normal priority; then all its threads go under SCHED_RR."""
     if os.geteuid() != 0:
         pytest.skip('needs CAP_SYS_NICE (root) to see real-time granted')
     result = subprocess.run([sys.executable, '-c', _PROMOTE_SNIPPET], capture_output=True,
@@ -102,16 +102,17 @@ def test_promote_threads_moves_every_thread_but_the_workers():
 
 
 _START_SNIPPET = (
-    'import os, rclpy.node; from predictive_ik.ros.runner import RT_PRIORITY, run; seen = []\n'
+    'import os, rclpy.node; from predictive_ik.ros.runner import RT_POLICY, RT_PRIORITY, run\n'
+    'seen = []\n'
     'def make():\n'
-    '    seen.append(os.sched_getscheduler(0) == os.SCHED_FIFO)\n'
+    '    seen.append(os.sched_getscheduler(0) == RT_POLICY)\n'
     '    node = rclpy.node.Node("start_probe"); node.done = True; return node\n'
     'run(make, args=[], rt_priority=RT_PRIORITY)\n'
-    'print(seen[0], os.sched_getscheduler(0) == os.SCHED_FIFO)')
+    'print(seen[0], os.sched_getscheduler(0) == RT_POLICY)')
 
 
 @pytest.mark.dds
-def test_the_node_is_built_at_normal_priority_then_spun_under_fifo(tmp_path):
+def test_the_node_is_built_at_normal_priority_then_spun_real_time(tmp_path):
     if os.geteuid() != 0:
         pytest.skip('needs CAP_SYS_NICE (root) to see real-time granted')
     with RosEnv() as env:
@@ -187,7 +188,7 @@ def test_nodes_under_the_events_executor(tmp_path):
             if os.geteuid() == 0:        # real time granted: every thread of both nodes
                 for proc in procs:
                     policies = _policies(proc.proc.pid)
-                    assert set(policies.values()) == {os.SCHED_FIFO}, (proc.name, policies)
+                    assert set(policies.values()) == {RT_POLICY}, (proc.name, policies)
 
             client = env.node('client')
             params = client.create_client(SetParameters, f'{ns}/predictive_ik/set_parameters')

@@ -119,7 +119,7 @@ class IKNode(Node):
                                                self._traced(tt.SERVICE, self._on_cancel))
         self.add_on_set_parameters_callback(self._traced(tt.PARAMETERS,
                                                          self._on_set_parameters))
-        # the worker runs at normal priority even when the node runs under SCHED_FIFO
+        # the worker runs at normal priority even when the node runs under SCHED_RR
         self._jobs = PathJobs(PathWorker(robot, startup['path_worker'], cpus=worker_cpus()),
                               self.frame_id)
         self._tuning = ProcessTuning(disable_gc=startup['disable_gc'])

@@ -22,18 +22,19 @@ Executors (``--executor``, :func:`add_runtime_arguments`):
 ``MultiThreadedExecutor`` is not offered: it runs at 2-14 Hz in this rclpy (notes section 2).
 
 Real time by default (``ik_node``, ``sim_node``): ``--rt-priority`` (default
-:data:`RT_PRIORITY`) puts the process under SCHED_FIFO; refused (no CAP_SYS_NICE, no rtprio
-limit), it warns once, naming what to grant, and runs at normal priority; 0 turns it off.
+:data:`RT_PRIORITY`) puts the process under SCHED_RR (:data:`RT_POLICY`); refused (no
+CAP_SYS_NICE, no rtprio limit), it warns once, naming what to grant, and runs at normal
+priority; 0 turns it off.
 ``--cpus auto`` (default) pins a real-time node to one CPU of its own when the process may
 use two or more (``ik_node`` the last, ``sim_node`` the first); under normal scheduling it
 does not pin (the kernel's load balancing then serves better than a CPU shared with other
 work); ``--cpus LIST`` pins as told, ``--cpus ''`` never. ``--lock-memory`` locks the
 process's pages (``mlockall``; off by default, see docs/realtime.md). All of it is decided
 before ``rclpy.init``; the start itself runs at normal priority, and every thread (DDS's
-included) is put under SCHED_FIFO once the node and its executor exist. Threads doing long
+included) is put under SCHED_RR once the node and its executor exist. Threads doing long
 background work (the IK node's path preparation) call :func:`normal_priority` first. The
-kernel's real-time throttling (``sched_rt_runtime_us``, 95 % by default) keeps a busy FIFO
-process from starving the rest of the machine.
+kernel's real-time throttling (``sched_rt_runtime_us``, 95 % by default) keeps a busy
+real-time process from starving the rest of the machine.
 """
 import argparse
 import contextlib
@@ -101,9 +102,15 @@ def parse_cpus(text: str) -> List[int]:
     return sorted(cpus)
 
 
-#: Highest SCHED_FIFO priority accepted on the command line (Linux range 1..99).
+#: Real-time policy of the nodes: SCHED_RR, which is SCHED_FIFO with a time slice (100 ms)
+#: among threads of equal priority. The nodes' threads all run at one priority on one CPU;
+#: under FIFO a thread that spins waiting for another of them keeps the CPU for ever (a start
+#: that hung, about 1 in 30: docs/realtime.md), under RR it gives way after its slice. A tick
+#: (0.1-0.3 ms) never uses a slice up, so the ticks are scheduled as under FIFO.
+RT_POLICY = os.SCHED_RR
+#: Highest real-time priority accepted on the command line (Linux range 1..99).
 RT_PRIORITY_MAX = 99
-#: Default SCHED_FIFO priority of ik_node and sim_node: above every normal process, below the
+#: Default real-time priority of ik_node and sim_node: above every normal process, below the
 #: kernel's own real-time threads (50) and ros2_control's controller_manager (50), as a
 #: motion generator feeding a controller should be. The benchmark measured 99.92-99.96 % of
 #: the IK ticks on time at 20 with pinning (docs/realtime.md).
@@ -115,7 +122,7 @@ MCL_CURRENT, MCL_FUTURE = 1, 2
 
 
 def set_rt_priority(priority: int, prog: str = '') -> bool:
-    """Put the calling thread (and the threads it creates later) under SCHED_FIFO.
+    """Put the calling thread (and the threads it creates later) under RT_POLICY.
 
     Args:
         priority: 1..RT_PRIORITY_MAX; 0 leaves the scheduling alone.
@@ -133,9 +140,9 @@ def set_rt_priority(priority: int, prog: str = '') -> bool:
     if priority == 0:
         return False
     try:
-        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+        os.sched_setscheduler(0, RT_POLICY, os.sched_param(priority))
     except (OSError, AttributeError) as exc:
-        print(f'[WARN] {prog or "node"}: SCHED_FIFO priority {priority} refused '
+        print(f'[WARN] {prog or "node"}: SCHED_RR priority {priority} refused '
               f'({getattr(exc, "strerror", None) or exc}); running at normal priority. To '
               f'grant it: CAP_SYS_NICE (e.g. sudo setcap cap_sys_nice+ep '
               f'{os.path.realpath(sys.executable)}) or an rtprio limit (ulimit -r {priority}, '
@@ -146,7 +153,7 @@ def set_rt_priority(priority: int, prog: str = '') -> bool:
 
 
 def promote_threads(priority: int) -> int:
-    """Put every thread of this process under SCHED_FIFO ``priority``; the number promoted.
+    """Put every thread of this process under RT_POLICY ``priority``; the number promoted.
 
     Linux schedules threads, not processes: ``/proc/self/task`` lists them (the DDS threads
     rclpy.init and the node started, the executor's, the main thread). Threads that asked for
@@ -157,7 +164,7 @@ def promote_threads(priority: int) -> int:
         if int(tid) in _NORMAL_THREADS:
             continue
         try:
-            os.sched_setscheduler(int(tid), os.SCHED_FIFO, param)
+            os.sched_setscheduler(int(tid), RT_POLICY, param)
             done += 1
         except ProcessLookupError:
             pass
@@ -194,7 +201,7 @@ def lock_memory(prog: str = '') -> bool:
 
 
 def normal_priority() -> None:
-    """Put the calling thread under SCHED_OTHER for good (a worker thread of a FIFO process).
+    """Put the calling thread under SCHED_OTHER for good (a worker thread of a real-time process).
 
     :func:`promote_threads` leaves it there.
     """
@@ -215,7 +222,7 @@ def normal_priority_scope():
     """Run the block under SCHED_OTHER, then restore the calling thread's policy.
 
     Processes and threads started in the block inherit normal scheduling (a child process
-    started by a SCHED_FIFO thread would otherwise import its modules at that priority, on the
+    started by a real-time thread would otherwise import its modules at that priority, on the
     loop's CPU, before it can lower its own priority).
     """
     try:
@@ -249,7 +256,7 @@ def add_runtime_arguments(parser: argparse.ArgumentParser, default_executor: str
                              f'default {AUTO_CPUS}: under real-time scheduling and with two '
                              f'or more CPUs, the {cpu_role} CPU')
     parser.add_argument('--rt-priority', type=int, default=RT_PRIORITY, metavar='N',
-                        help=f'SCHED_FIFO priority 1..{RT_PRIORITY_MAX} (default %(default)s; '
+                        help=f'SCHED_RR priority 1..{RT_PRIORITY_MAX} (default %(default)s; '
                              'needs CAP_SYS_NICE or an rtprio limit, refused: one warning and '
                              'normal priority); 0 = normal scheduling')
     parser.add_argument('--lock-memory', action='store_true',
@@ -343,7 +350,7 @@ def run(make_node: Callable[[], object], args: Optional[List[str]] = None,
         executor: executor name, see :func:`make_executor`.
         cpus: CPUs to pin the process to (empty: no pinning), a list as :func:`parse_cpus`
             reads, or :data:`AUTO_CPUS` (see :func:`resolve_cpus`).
-        rt_priority: SCHED_FIFO priority (0: normal scheduling), see :func:`set_rt_priority`.
+        rt_priority: SCHED_RR priority (0: normal scheduling), see :func:`set_rt_priority`.
         lock: lock the process's memory (:func:`lock_memory`).
         cpu_role: the CPU of ``cpus = 'auto'``: 'last' or 'first'.
 
@@ -364,7 +371,8 @@ def run(make_node: Callable[[], object], args: Optional[List[str]] = None,
     # The start (DDS participant, node, controller, executor) runs under SCHED_OTHER, then
     # every thread is promoted: at FIFO on one pinned CPU a thread spinning during the start
     # kept the main thread from ever running (ik_node silent for 60 s and deaf to SIGINT,
-    # SIGTERM and the SIGUSR1 dump, 1 start in about 30; docs/realtime.md).
+    # SIGTERM and the SIGUSR1 dump, 1 start in about 30; docs/realtime.md). The hang was seen
+    # once more after the promotion (sim_node), hence RR (RT_POLICY).
     if realtime:
         _scheduling_other()
     rclpy.init(args=sys.argv if args is None else ['prog'] + list(args),
