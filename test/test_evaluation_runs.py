@@ -1,5 +1,6 @@
 """Short real runs: the ideal and MuJoCo plants, the CLI end to end, the figures."""
 import json
+import os
 
 import numpy as np
 import pytest
@@ -185,6 +186,23 @@ def test_table2_mode_on_the_mujoco_plant(tmp_path):
                          ('2d', '(1.53e-01)')):
         row = [ln for ln in md.splitlines() if ln.startswith(f'| {label} |')][0]
         assert paper in row and 'n/a (' not in row
+
+
+def test_table3_mode_times_one_run_at_a_time(tmp_path, capsys):
+    out = tmp_path / 't3'
+    rc = main(['--table3', '--seeds', '0', '--ttot', '4', '--t-max', '0.2', '--jobs', '2',
+               '--out', str(out), '--quiet'])
+    assert rc == 0
+    records = _check_results(out, 3)
+    assert {r['method'] for r in records} == {'local', 'predictive-p3', 'predictive-p5'}
+    assert all(r['path'] == 'X1' and r['plant'] == 'ideal' for r in records)
+    assert all(r['timing'].endswith(', 1 job') for r in records)     # --jobs 2 ignored
+    md = (out / 'table.md').read_text()
+    row = [ln for ln in md.splitlines() if ln.startswith('| p = 5 |')][0]
+    assert '(2.30e-03)' in row and row.rstrip(' |').endswith('1 job')   # paper t_max, p = 5
+    assert not list(out.glob('*.png'))
+    err = capsys.readouterr().err
+    assert os.sched_getscheduler(0) != os.SCHED_OTHER or 'normal priority' in err
 
 
 @pytest.mark.parametrize('method, e_bound', [('predictive-p3', 1e-3), ('predictive-p5', 1e-3)])

@@ -5,6 +5,7 @@ Examples::
     predictive-ik-eval --out out/table1                       # Table I sweep, 10 seeds
     predictive-ik-eval --seeds 0 --paths X1 --ttot 4 --methods local predictive-p3 --t-max 1
     predictive-ik-eval --table2 --out out/table2              # Fig. 2a-d on the MuJoCo plant
+    chrt -f 40 taskset -c 1 predictive-ik-eval --table3 --out out/table3   # Table III timing
     predictive-ik-eval --report-only --out out/table1         # tables/figures from results.json
 
 Writes into ``--out``: results.json, runs/<id>.npz, table.md and the figures (PNG).
@@ -29,7 +30,7 @@ from predictive_ik.evaluation.experiment import (CLIK_FEEDBACK, DEFAULT_END,
                                                  PathCase, PLANTS, RunSpec)
 from predictive_ik.evaluation.paper import TABLE2_CASES, TABLE2_METHODS
 from predictive_ik.evaluation.sweep import run_specs
-from predictive_ik.evaluation.tables import tables_markdown
+from predictive_ik.evaluation.tables import TABLE1_METHODS, tables_markdown
 from predictive_ik.paths import PAPER_PERTURBATIONS, PAPER_T_TOT
 
 DEFAULT_OUT = 'out/eval'
@@ -52,9 +53,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--plant', choices=PLANTS, default='ideal')
     p.add_argument('--jobs', type=int, default=os.cpu_count() or 1, help='worker processes')
     p.add_argument('--out', default=DEFAULT_OUT, metavar='DIR', help='output folder')
-    p.add_argument('--table2', action='store_true',
-                   help='run the Fig. 2a-d cases (local vs p = 3, nominal, MuJoCo plant) and '
-                        'write Table II')
+    mode = p.add_mutually_exclusive_group()
+    mode.add_argument('--table2', action='store_true',
+                      help='run the Fig. 2a-d cases (local vs p = 3, nominal, MuJoCo plant) '
+                           'and write Table II')
+    mode.add_argument('--table3', action='store_true',
+                      help="time Table III: Path X1 at the paper's T_tot, local, p = 3 and "
+                           'p = 5, ideal plant, one run at a time (--jobs ignored), no '
+                           'figures; run it under real-time scheduling on a core of its own')
     p.add_argument('--t-max', type=float, default=None, metavar='S',
                    help='cut every run at S simulated seconds (default 20 T_tot + 2)')
     p.add_argument('--settle', type=float, default=DEFAULT_SETTLE, metavar='S',
@@ -118,6 +124,13 @@ def table2_specs(args) -> List[RunSpec]:
             for path, t in TABLE2_CASES.values() for m in TABLE2_METHODS]
 
 
+def table3_specs(args) -> List[RunSpec]:
+    """Return the Table III runs: X1 at its T_tot, local / p = 3 / p = 5, ideal plant."""
+    args = argparse.Namespace(**dict(vars(args), paths=['X1'], path_file=None,
+                                     methods=list(TABLE1_METHODS), plant='ideal'))
+    return sweep_specs(args)
+
+
 def sweep_specs(args) -> List[RunSpec]:
     """Return the runs path x T_tot x method x seed from the arguments."""
     seeds = [0] if args.seeds <= 0 else list(range(1, args.seeds + 1))
@@ -151,6 +164,14 @@ def report(out_dir, records: Sequence[dict], figures: bool = True) -> List[Path]
     return written
 
 
+def _warn_unless_real_time() -> None:
+    if os.sched_getscheduler(0) in (os.SCHED_FIFO, os.SCHED_RR):
+        return
+    print('predictive-ik-eval: --table3 at normal priority: the step times include what else '
+          "runs on these CPUs (for the loop's own figures: chrt -f 40 taskset -c 1 "
+          'predictive-ik-eval --table3 ...)', file=sys.stderr)
+
+
 def main(argv: Optional[Sequence[str]] = None) -> int:
     """Entry point; returns the exit status (0 ok, 1 failed runs, 2 bad arguments)."""
     args = build_parser().parse_args(argv)
@@ -161,12 +182,17 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         if args.report_only:
             records = json.loads((out / 'results.json').read_text())
         else:
-            specs = table2_specs(args) if args.table2 else sweep_specs(args)
-            records = run_specs(specs, out, jobs=args.jobs, progress=not args.quiet)
+            if args.table3:
+                specs, jobs = table3_specs(args), 1
+                _warn_unless_real_time()
+            else:
+                specs = table2_specs(args) if args.table2 else sweep_specs(args)
+                jobs = args.jobs
+            records = run_specs(specs, out, jobs=jobs, progress=not args.quiet)
     except (PredictiveIKError, OSError, ValueError) as exc:
         print(f'predictive-ik-eval: error: {exc}', file=sys.stderr)
         return 2
-    written = report(out, records, figures=not args.no_figures)
+    written = report(out, records, figures=not (args.no_figures or args.table3))
     wall = time.monotonic() - t0
     print(_summary(records, wall), file=sys.stderr)
     print('wrote ' + ', '.join(str(w) for w in written), file=sys.stderr)

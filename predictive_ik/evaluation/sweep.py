@@ -80,9 +80,29 @@ def write_results(records: Sequence[dict], out_dir) -> Path:
     return out
 
 
+#: Names of the scheduling policies in :func:`timing_context`.
+_POLICIES = {os.SCHED_OTHER: 'SCHED_OTHER', os.SCHED_FIFO: 'SCHED_FIFO', os.SCHED_RR: 'SCHED_RR',
+             os.SCHED_BATCH: 'SCHED_BATCH', os.SCHED_IDLE: 'SCHED_IDLE'}
+
+
+def timing_context(jobs: int) -> str:
+    """How this process's step times are taken, e.g. ``'SCHED_FIFO 40, 1 CPU, 1 job'``.
+
+    The step times of Table III depend on it more than on any change of the code: the policy
+    and priority of the process, the CPUs it may use and the runs going on beside it.
+    """
+    policy = os.sched_getscheduler(0)
+    priority = os.sched_getparam(0).sched_priority
+    name = _POLICIES.get(policy, f'policy {policy}') + (f' {priority}' if priority else '')
+    cpus = len(os.sched_getaffinity(0))
+    return f'{name}, {cpus} CPU{"s" * (cpus != 1)}, {jobs} job{"s" * (jobs != 1)}'
+
+
 def _worker(args):
-    spec, runs_dir = args
-    return run_and_save(spec, runs_dir)
+    spec, runs_dir, jobs = args
+    record = run_and_save(spec, runs_dir)
+    record['timing'] = timing_context(jobs)
+    return record
 
 
 def run_specs(specs: Sequence[RunSpec], out_dir, jobs: Optional[int] = None,
@@ -116,13 +136,14 @@ def run_specs(specs: Sequence[RunSpec], out_dir, jobs: Optional[int] = None,
         if on_record is not None:
             on_record(rec)
 
-    tasks = [(s, str(runs_dir)) for s in ordered]
-    if jobs == 1 or len(tasks) <= 1:
+    jobs = min(jobs, len(ordered)) or 1
+    tasks = [(s, str(runs_dir), jobs) for s in ordered]
+    if jobs == 1:
         for task in tasks:
             finish(_worker(task))
     else:
         method = 'fork' if 'fork' in mp.get_all_start_methods() else 'spawn'
-        with mp.get_context(method).Pool(min(jobs, len(tasks)), maxtasksperchild=8) as pool:
+        with mp.get_context(method).Pool(jobs, maxtasksperchild=8) as pool:
             for rec in pool.imap_unordered(_worker, tasks):
                 finish(rec)
     if bar is not None:

@@ -203,7 +203,7 @@ def table3(records: Iterable[dict], methods: Sequence[str] = TABLE1_METHODS,
     """Table III: step time over all ticks of all runs of ``path`` [s], with p99 and misses."""
     rs = [r for r in records if not r.get('error') and r['path'] == path and r['plant'] == plant]
     head = ['Method', 't_max [s]', 't_mean [s]', 't_p99 (ours, mean over runs) [s]',
-            'deadline misses (> 1 ms) / ticks', 'runs']
+            'deadline misses (> 1 ms) / ticks', 'runs', 'timed under']
     lines = [_row(head), _row(['---'] * len(head))]
     for m in methods:
         mine = [r for r in rs if r['method'] == m]
@@ -217,9 +217,10 @@ def table3(records: Iterable[dict], methods: Sequence[str] = TABLE1_METHODS,
         else:
             t_mean = t_max = p99 = None
             misses = NA
+        timing = '; '.join(sorted({r.get('timing', NA) for r in mine})) or NA
         lines.append(_row([_SHORT.get(m, m), cell(t_max, None if pap is None else pap['t_max']),
                            cell(t_mean, None if pap is None else pap['t_mean']),
-                           fmt(p99), misses, str(len(mine))]))
+                           fmt(p99), misses, str(len(mine)), timing]))
     return '\n'.join(lines)
 
 
@@ -250,7 +251,10 @@ TABLE2_NOTE = (
 TABLE3_NOTE = (
     'Step time of the whole controller tick (Python, DAQP) over every tick of the Path X1 '
     'runs on this machine (2 shared cores); the paper: qpOASES in MATLAB on an Intel '
-    'i5-2520M.')
+    'i5-2520M. timed under = the scheduling policy, the CPUs and the parallel runs of the '
+    'process that took the times: runs beside each other on shared cores, at normal priority, '
+    'are slowed by each other and by the host. `predictive-ik-eval --table3` times one run at '
+    'a time; under `chrt -f 40 taskset -c 1` it takes them as the 1 kHz loop runs.')
 
 
 def tables_markdown(records: Sequence[dict], paths: Sequence[str],
