@@ -196,10 +196,11 @@ def test_table3_mode_times_one_run_at_a_time(tmp_path, capsys):
     records = _check_results(out, 3)
     assert {r['method'] for r in records} == {'local', 'predictive-p3', 'predictive-p5'}
     assert all(r['path'] == 'X1' and r['plant'] == 'ideal' for r in records)
-    assert all(r['timing'].endswith(', 1 job') for r in records)     # --jobs 2 ignored
+    assert all(r['timing'].endswith(', 1 job, paced at T') for r in records)   # not 2 jobs
+    assert all(r['wall_time'] >= (r['ticks'] - 1) * 1e-3 for r in records)    # a tick a period
     md = (out / 'table.md').read_text()
     row = [ln for ln in md.splitlines() if ln.startswith('| p = 5 |')][0]
-    assert '(2.30e-03)' in row and row.rstrip(' |').endswith('1 job')   # paper t_max, p = 5
+    assert '(2.30e-03)' in row and row.rstrip(' |').endswith('paced at T')   # paper's t_max
     assert not list(out.glob('*.png'))
     err = capsys.readouterr().err
     assert os.sched_getscheduler(0) != os.SCHED_OTHER or 'normal priority' in err

@@ -66,7 +66,7 @@ class IdealPlant:
 
 
 def run_closed_loop(controller, trajectory, q0, t_max=None, qd0=None, settle=0.05, plant=None,
-                    measured_feedback=False, extras=None) -> RunLog:
+                    measured_feedback=False, extras=None, paced=False) -> RunLog:
     """Run controller on trajectory from rest at q0 until done (+ settle [s]) or t_max [s].
 
     Each tick: ``cmd = controller.step()`` (with ``measured_tcp`` from the plant when
@@ -76,7 +76,10 @@ def run_closed_loop(controller, trajectory, q0, t_max=None, qd0=None, settle=0.0
     (n,) value is logged every tick after the plant step (e.g. measured joint states); they are
     returned in ``RunLog.extras``. The garbage collector is off during the run, so that its
     pauses stay off the 1 ms path, and the controller is warmed up first (its kernels
-    compiled), so that the first tick's solve time is a tick's.
+    compiled), so that the first tick's solve time is a tick's. ``paced``: each tick starts a
+    period T after the last one (a late tick starts at once), as in the 1 kHz loop; unpaced,
+    the run is as fast as it computes (a busy real-time process is then throttled by the
+    kernel, ``sched_rt_runtime_us``: 50 ms in every second, measured as 50 ms ticks).
     """
     T = controller.T
     t_max = default_t_max(trajectory.duration) if t_max is None else t_max
@@ -97,8 +100,14 @@ def run_closed_loop(controller, trajectory, q0, t_max=None, qd0=None, settle=0.0
     gc.disable()
     try:
         done_at = None
+        next_start = time.perf_counter()
         for k in range(k_max):
+            if paced:
+                wait = next_start - time.perf_counter()
+                if wait > 0.0:
+                    time.sleep(wait)
             t0 = time.perf_counter()
+            next_start = max(next_start + T, t0)
             if measured_feedback:
                 plant.tcp_position(out=meas)
                 cmd = controller.step(measured_tcp=meas)

@@ -59,8 +59,9 @@ def build_parser() -> argparse.ArgumentParser:
                            'and write Table II')
     mode.add_argument('--table3', action='store_true',
                       help="time Table III: Path X1 at the paper's T_tot, local, p = 3 and "
-                           'p = 5, ideal plant, one run at a time (--jobs ignored), no '
-                           'figures; run it under real-time scheduling on a core of its own')
+                           'p = 5, ideal plant, one run at a time (--jobs ignored), each tick '
+                           'a period after the last (real time), no figures; run it under '
+                           'real-time scheduling on a core of its own')
     p.add_argument('--t-max', type=float, default=None, metavar='S',
                    help='cut every run at S simulated seconds (default 20 T_tot + 2)')
     p.add_argument('--settle', type=float, default=DEFAULT_SETTLE, metavar='S',
@@ -128,7 +129,7 @@ def table3_specs(args) -> List[RunSpec]:
     """Return the Table III runs: X1 at its T_tot, local / p = 3 / p = 5, ideal plant."""
     args = argparse.Namespace(**dict(vars(args), paths=['X1'], path_file=None,
                                      methods=list(TABLE1_METHODS), plant='ideal'))
-    return sweep_specs(args)
+    return [replace(spec, paced=True) for spec in sweep_specs(args)]
 
 
 def sweep_specs(args) -> List[RunSpec]:

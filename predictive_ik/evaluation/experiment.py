@@ -154,6 +154,7 @@ class RunSpec:
             'task' (nominal time reached T_tot).
         config_file: package config file (None: the packaged one).
         ik_overrides: ((field, value), ...) applied to the ik config of every method.
+        paced: each tick starts a period after the last (``run_closed_loop``), for timing.
     """
 
     path_name: str
@@ -169,6 +170,7 @@ class RunSpec:
     end: str = DEFAULT_END
     config_file: Optional[str] = None
     ik_overrides: tuple = ()
+    paced: bool = False
 
     def __post_init__(self):
         if self.method not in METHODS:
@@ -283,7 +285,8 @@ def run(spec: RunSpec, config=None, kinematics=None) -> RunResult:
     tau_max = None
     if spec.plant == 'ideal':
         proxy = ctl if spec.end == 'done' else _EndAtTask(ctl)
-        log = run_closed_loop(proxy, traj, q0, t_max=t_max, settle=spec.settle).as_dict()
+        log = run_closed_loop(proxy, traj, q0, t_max=t_max, settle=spec.settle,
+                              paced=spec.paced).as_dict()
     else:
         log, tau_max = _run_mujoco(spec, cfg, ctl, traj, q0, t_max)
     tau_ref = reference_torque(kinematics.inverse_dynamics, log['q'], log['qd'], log['qdd'])
@@ -302,7 +305,7 @@ def _run_mujoco(spec: RunSpec, cfg, ctl, traj, q0, t_max):
     log = run_closed_loop(proxy, traj, q0, t_max=t_max, settle=spec.settle,
                           plant=plant,
                           measured_feedback=spec.clik_feedback == 'measured',
-                          extras=extras).as_dict()
+                          extras=extras, paced=spec.paced).as_dict()
     log['tau_max'] = np.array(plant.tau_max, dtype=float)
     return log, log['tau_max']
 

@@ -101,7 +101,7 @@ def timing_context(jobs: int) -> str:
 def _worker(args):
     spec, runs_dir, jobs = args
     record = run_and_save(spec, runs_dir)
-    record['timing'] = timing_context(jobs)
+    record['timing'] = timing_context(jobs) + (', paced at T' if spec.paced else '')
     return record
 
 
