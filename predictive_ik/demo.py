@@ -262,12 +262,53 @@ class NodeProcess:
         return self.proc.poll()
 
     def _print_stacks(self, wait: float = 0.5) -> None:
-        """Ask the hung process for its stacks (SIGUSR1) and print the end of its log."""
+        """Print its threads (:func:`thread_report`), ask for its stacks (SIGUSR1), log tail.
+
+        A process whose main thread never runs cannot write its stacks; the report from /proc
+        still names the thread that holds the CPU.
+        """
+        print(f'  {self.name} threads (CPU time over {wait:g} s):', file=sys.stderr)
+        print('\n'.join(f'    {line}' for line in thread_report(self.proc.pid, wait)),
+              file=sys.stderr)
         with contextlib.suppress(ProcessLookupError):
             self.proc.send_signal(signal.SIGUSR1)
         time.sleep(wait)
         tail = self.text().splitlines()[-STACK_LINES:]
         print('\n'.join(f'    {line}' for line in tail), file=sys.stderr)
+
+
+def _thread_stats(pid: int) -> Dict[int, tuple]:
+    """{tid: (name, state, policy, rt priority, CPU ticks, wchan)} from /proc/<pid>/task."""
+    out = {}
+    task = Path(f'/proc/{pid}/task')
+    for entry in (task.iterdir() if task.exists() else ()):
+        with contextlib.suppress(OSError, ValueError, IndexError):
+            stat = (entry / 'stat').read_text()
+            fields = stat[stat.rindex(')') + 2:].split()     # after "pid (comm) "
+            name = (entry / 'comm').read_text().strip()
+            wchan = (entry / 'wchan').read_text().strip() or '-'
+            out[int(entry.name)] = (name, fields[0], int(fields[38]), int(fields[37]),
+                                    int(fields[11]) + int(fields[12]), wchan)
+    return out
+
+
+def thread_report(pid: int, wait: float = 0.5) -> List[str]:
+    """One line a thread of ``pid``: id, name, state, policy/priority, CPU share, wchan.
+
+    Two samples of /proc ``wait`` [s] apart; a thread near 100 % in state R is one that
+    keeps its CPU (e.g. spinning under a real-time policy).
+    """
+    first = _thread_stats(pid)
+    time.sleep(wait)
+    second = _thread_stats(pid)
+    hz = os.sysconf('SC_CLK_TCK')
+    policies = {0: 'OTHER', 1: 'FIFO', 2: 'RR', 3: 'BATCH', 5: 'IDLE'}
+    lines = []
+    for tid, (name, state, policy, prio, ticks, wchan) in sorted(second.items()):
+        used = (ticks - first.get(tid, second[tid])[4]) / hz / wait
+        lines.append(f'{tid} {name!r} state {state} {policies.get(policy, policy)} {prio} '
+                     f'cpu {100 * used:.0f} % wchan {wchan}')
+    return lines or [f'no threads of {pid} (gone)']
 
 
 def _renice(increment: int) -> None:

@@ -6,6 +6,7 @@ real node process stopped by SIGINT.
 import json
 import os
 import sys
+import threading
 import time
 
 import numpy as np
@@ -121,3 +122,19 @@ def test_a_node_that_ignores_sigint_leaves_its_stacks(tmp_path, capsys):
     assert 'hung did not exit on SIGINT' in err
     assert 'stuck_here' in err
     assert code_out is not None and not proc.alive()
+
+
+def test_thread_report_names_the_thread_that_holds_the_cpu():
+    """The diagnosis of a hung node: its threads from /proc, with their CPU share."""
+    stop = threading.Event()
+    spinner = threading.Thread(target=lambda: [None for _ in iter(stop.is_set, True)])
+    spinner.start()
+    try:
+        lines = demo.thread_report(os.getpid(), 0.3)
+    finally:
+        stop.set()
+        spinner.join()
+    assert len(lines) >= 2 and all(' state ' in ln and ' cpu ' in ln for ln in lines), lines
+    shares = [int(ln.split(' cpu ')[1].split(' %')[0]) for ln in lines]
+    assert max(shares) > 0 and lines[0].startswith(str(os.getpid()))
+    assert demo.thread_report(2 ** 22 + 12345, 0.01) == [f'no threads of {2 ** 22 + 12345} (gone)']
