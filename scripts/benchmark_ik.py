@@ -5,9 +5,17 @@ The step is kinematics at p + 1 configurations, QP update, solve and bookkeeping
 results are mean, p99, max and ticks over 1 ms.
 
     .venv/bin/python scripts/benchmark_ik.py [--ticks 3000] [--cases p3-weighted-daqp ...]
+        [--paced]
 
 A case is <method>-<formulation>-<backend>, method in local, p3, p5 (and p3r3). The garbage
 collector is off during the timed loop, as in the closed-loop runner and the ROS node.
+
+Run under ``chrt -f 40 taskset -c 1`` for the loop's own figures. The ticks run back to back
+by default; a process that computes without a pause under SCHED_FIFO is then stopped by the
+kernel for 50 ms once a second (real-time throttling, ``sched_rt_runtime_us`` 950000 of
+1000000): one tick of 47-52 ms in a case's max (it adds about 0.017 ms to a 3000-tick mean).
+``--paced`` starts each tick a period T after the last, as the node's loop does: no throttling,
+and the mean of a loop that sleeps between ticks (slower: colder caches).
 """
 import argparse
 import gc
@@ -40,7 +48,7 @@ def config_for(case: str):
     return cfg.with_ik(**ik)
 
 
-def run(case: str, ticks: int, t_tot: float) -> dict:
+def run(case: str, ticks: int, t_tot: float, paced: bool = False) -> dict:
     cfg = config_for(case)
     kin = default_kinematics(cfg)
     path = path_x1()
@@ -52,8 +60,13 @@ def run(case: str, ticks: int, t_tot: float) -> dict:
     gc.collect()
     gc.disable()
     try:
+        next_start = time.perf_counter()
         for k in range(ticks):
+            wait = next_start - time.perf_counter()
+            if paced and wait > 0.0:
+                time.sleep(wait)
             t0 = time.perf_counter()
+            next_start = max(next_start + ctl.T, t0)
             ctl.step()
             times[k] = time.perf_counter() - t0
     finally:
@@ -68,12 +81,15 @@ def main(argv=None) -> int:
     ap.add_argument('--ticks', type=int, default=3000)
     ap.add_argument('--t-tot', type=float, default=1.0)
     ap.add_argument('--cases', nargs='+', default=list(DEFAULT_CASES))
+    ap.add_argument('--paced', action='store_true',
+                    help='start each tick a period after the last (as the 1 kHz loop)')
     args = ap.parse_args(argv)
-    print(f'X1, T_tot = {args.t_tot} s, {args.ticks} ticks per case (times in ms)')
+    print(f'X1, T_tot = {args.t_tot} s, {args.ticks} ticks per case (times in ms)'
+          f'{", paced at T" if args.paced else ", back to back"}')
     print(f'{"case":28s} {"mean":>7s} {"p99":>7s} {"max":>7s} {">1ms":>6s} {"fail":>5s}')
     rows = []
     for case in args.cases:
-        r = run(case, args.ticks, args.t_tot)
+        r = run(case, args.ticks, args.t_tot, args.paced)
         rows.append(r)
         print(f'{case:28s} {1e3 * r["mean"]:7.3f} {1e3 * r["p99"]:7.3f} {1e3 * r["max"]:7.3f} '
               f'{r["over_1ms"]:6d} {r["failures"]:5d}', flush=True)
