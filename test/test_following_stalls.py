@@ -179,6 +179,9 @@ def test_a_dead_joint_stops_the_path(kin):
     assert loop.run_until(lambda: f.state is State.IDLE, 3000)
     loop.run_until(lambda: False, 200)
     assert f.state is State.IDLE and f.resume_pending is None
+    status = f.values()
+    assert status['brakes'] == f.ctl.stats.brakes and status['torque_limited_brakes'] == \
+        f.ctl.stats.torque_limited_brakes and status['torque_releases'] >= 0
     loop.assert_safe()
     print('dead joint: stopped after', f.stop_records[-1]['ticks'] - t0, 'ticks,',
           f.drift_excess, 'resynchronisations')
