@@ -7,8 +7,9 @@ from scipy.optimize import lsq_linear
 
 from predictive_ik import load_config
 from predictive_ik.core import make_controller, run_closed_loop
-from predictive_ik.core.hierarchy import (LEVEL_SLACK, null_space_of_rows, null_space_update,
-                                          project_rows, RANK_TOL, solve_on_active_set)
+from predictive_ik.core.level_kernels import (LEVEL_SLACK, null_space_of_rows,
+                                              null_space_update, project_rows, RANK_TOL,
+                                              solve_on_active_set)
 from predictive_ik.paths import distance_to_path, paper_path, path_x1, Trajectory
 from predictive_ik.robot.kinematics import default_kinematics
 from predictive_ik.robot.static_ik import static_ik
