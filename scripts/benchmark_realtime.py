@@ -7,7 +7,7 @@ Usage (from the repository root)::
     .venv/bin/python scripts/benchmark_realtime.py [--duration 30] [--t-tot 2] [--no-stamped]
         [--executor events|single] [--probe-executor events|single] [--probe-nice N]
         [--cpus-sim LIST] [--cpus-ik LIST] [--cpus-probe LIST] [--rt-priority N]
-        [--probe-rt-priority N] [--node-defaults] [--lock-memory]
+        [--probe-rt-priority N] [--node-defaults] [--lock-memory] [--idle-poll]
 
 Run it under ``flock /tmp/bench.lock`` on a shared machine so that benchmarks never overlap.
 
@@ -320,6 +320,8 @@ def main(argv=None) -> int:
                         'SCHED_RR 20, pinned where there are spare CPUs); the probe keeps '
                         'its settings')
     p.add_argument('--lock-memory', action='store_true', help='the nodes lock their memory')
+    p.add_argument('--idle-poll', action='store_true',
+                   help='the nodes hold the CPU wake-up latency at 0 (their --idle-poll)')
     p.add_argument('--ik-param', action='append', default=[], metavar='NAME:=VALUE',
                    help='extra ik_node parameter, e.g. ik.torque_limits:=false (repeatable)')
     for name in ('sim', 'ik', 'probe'):
@@ -362,7 +364,8 @@ def main(argv=None) -> int:
         # the nodes default to SCHED_RR and auto pinning: pass every value, '' and 0 too
         return [executable(name), '--executor', args.executor] + ([] if args.node_defaults else [
             '--cpus', cpus, '--rt-priority', str(args.rt_priority)]) + (
-            ['--lock-memory'] if args.lock_memory else [])
+            ['--lock-memory'] if args.lock_memory else []) + (
+            ['--idle-poll'] if args.idle_poll else [])
 
     ik_args = node_argv('ik_node', args.cpus_ik) + ['--ros-args']
     if not args.no_stamped:

@@ -7,6 +7,7 @@ thread, the ``~/stop`` service and a clean exit on SIGINT.
 """
 import contextlib
 import os
+import pathlib
 import shutil
 import subprocess
 import sys
@@ -22,8 +23,8 @@ from trajectory_msgs.msg import JointTrajectoryPoint
 from predictive_ik.demo import (DEMO_DRIFT_TOLERANCE, DEMO_STATE_TIMEOUT, executable,
                                 NodeProcess, ros_environment)
 from predictive_ik.errors import InputError
-from predictive_ik.ros.runner import (EXECUTORS, make_executor, parse_cpus, RT_POLICY,
-                                      set_rt_priority)
+from predictive_ik.ros.runner import (CPU_LATENCY_QOS, EXECUTORS, hold_cpu_latency,
+                                      make_executor, parse_cpus, RT_POLICY, set_rt_priority)
 from predictive_ik.ros.send_path import path_message, resolve_path, sample_path
 from ros_harness import RosEnv
 
@@ -142,6 +143,27 @@ def test_refused_real_time_warns_once_and_runs_normally():
     assert len(lines) == 1, err
     assert 'ik_node' in lines[0] and 'CAP_SYS_NICE' in lines[0] and 'ulimit -r' in lines[0]
     assert '--rt-priority 0' in lines[0] and 'normal priority' in lines[0]
+
+
+def test_idle_poll_holds_the_cpu_latency_while_open(tmp_path, capsys):
+    qos = pathlib.Path(CPU_LATENCY_QOS)
+
+    def latency():
+        return int.from_bytes(qos.read_bytes()[:4], sys.byteorder, signed=True)
+
+    if os.geteuid() != 0 or not qos.exists():
+        pytest.skip(f'needs root and {qos} to see the request granted')
+    before = latency()
+    fd = hold_cpu_latency('ik_node')
+    try:
+        assert fd is not None and latency() == 0
+    finally:
+        os.close(fd)
+    assert latency() == before != 0                        # dropped with the descriptor
+    # refused (here: a path that cannot be opened): one warning naming the flag, no request
+    assert hold_cpu_latency('ik_node', str(tmp_path / 'none' / 'latency')) is None
+    err = capsys.readouterr().err
+    assert err.count('--idle-poll refused') == 1 and 'ik_node' in err
 
 
 def test_bad_executor_and_priority():

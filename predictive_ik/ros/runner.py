@@ -29,7 +29,9 @@ priority; 0 turns it off.
 use two or more (``ik_node`` the last, ``sim_node`` the first); under normal scheduling it
 does not pin (the kernel's load balancing then serves better than a CPU shared with other
 work); ``--cpus LIST`` pins as told, ``--cpus ''`` never. ``--lock-memory`` locks the
-process's pages (``mlockall``; off by default, see docs/realtime.md). All of it is decided
+process's pages (``mlockall``; off by default, see docs/realtime.md); ``--idle-poll`` holds the
+PM QoS CPU latency at 0 while the node runs (idle CPUs poll instead of halting; off by
+default, docs/realtime.md *Idle states*). All of it is decided
 before ``rclpy.init``; the start itself runs at normal priority, and every thread (DDS's
 included) is put under SCHED_RR once the node and its executor exist. Threads doing long
 background work (the IK node's path preparation) call :func:`normal_priority` first. The
@@ -119,6 +121,8 @@ RT_PRIORITY = 20
 AUTO_CPUS = 'auto'
 #: mlockall flags (sys/mman.h): MCL_CURRENT | MCL_FUTURE.
 MCL_CURRENT, MCL_FUTURE = 1, 2
+#: The PM QoS request of ``--idle-poll``: held while this file stays open with the value written.
+CPU_LATENCY_QOS = '/dev/cpu_dma_latency'
 
 
 def set_rt_priority(priority: int, prog: str = '') -> bool:
@@ -200,6 +204,22 @@ def lock_memory(prog: str = '') -> bool:
     return False
 
 
+def hold_cpu_latency(prog: str = '', path: str = CPU_LATENCY_QOS) -> Optional[int]:
+    """Ask for a CPU wake-up latency of 0 us (idle CPUs poll); the open file that holds it.
+
+    The kernel drops the request when the descriptor is closed, by :func:`run` or at the
+    process's exit, whatever the way. Refused (no root, no such file): one warning, None.
+    """
+    try:
+        fd = os.open(path, os.O_WRONLY)
+    except OSError as exc:
+        print(f'[WARN] {prog or "node"}: --idle-poll refused ({exc.strerror}); idle states left '
+              f'as they are (needs write access to {path})', file=sys.stderr, flush=True)
+        return None
+    os.write(fd, (0).to_bytes(4, sys.byteorder, signed=True))
+    return fd
+
+
 def normal_priority() -> None:
     """Put the calling thread under SCHED_OTHER for good (a worker thread of a real-time process).
 
@@ -261,6 +281,9 @@ def add_runtime_arguments(parser: argparse.ArgumentParser, default_executor: str
                              'normal priority); 0 = normal scheduling')
     parser.add_argument('--lock-memory', action='store_true',
                         help='lock the process in RAM (mlockall; needs CAP_IPC_LOCK)')
+    parser.add_argument('--idle-poll', action='store_true',
+                        help='hold the CPU wake-up latency at 0 while running (idle CPUs poll '
+                             f'instead of halting; {CPU_LATENCY_QOS}, needs root)')
     return parser
 
 
@@ -269,7 +292,7 @@ def runtime_options(opts) -> dict:
     if opts.cpus != AUTO_CPUS:
         parse_cpus(opts.cpus)                 # a malformed list fails before anything starts
     return dict(executor=opts.executor, cpus=opts.cpus, rt_priority=opts.rt_priority,
-                lock=opts.lock_memory, cpu_role=opts.cpu_role)
+                lock=opts.lock_memory, cpu_role=opts.cpu_role, idle_poll=opts.idle_poll)
 
 
 def message_class(msgtype: str):
@@ -340,7 +363,7 @@ class StopFlag:
 
 def run(make_node: Callable[[], object], args: Optional[List[str]] = None,
         executor: str = SINGLE, cpus=(), rt_priority: int = 0, lock: bool = False,
-        cpu_role: str = 'last') -> int:
+        cpu_role: str = 'last', idle_poll: bool = False) -> int:
     """Init rclpy with ``args``, build the node with ``make_node()``, spin until shutdown.
 
     Args:
@@ -353,6 +376,7 @@ def run(make_node: Callable[[], object], args: Optional[List[str]] = None,
         rt_priority: SCHED_RR priority (0: normal scheduling), see :func:`set_rt_priority`.
         lock: lock the process's memory (:func:`lock_memory`).
         cpu_role: the CPU of ``cpus = 'auto'``: 'last' or 'first'.
+        idle_poll: hold the CPU wake-up latency at 0 while spinning (:func:`hold_cpu_latency`).
 
     Returns:
         Process exit code (0).
@@ -367,6 +391,7 @@ def run(make_node: Callable[[], object], args: Optional[List[str]] = None,
         os.sched_setaffinity(0, set(cpus))
     if lock:
         lock_memory(prog)
+    latency_fd = hold_cpu_latency(prog) if idle_poll else None
     stop = StopFlag().install()
     # The start (DDS participant, node, controller, executor) runs under SCHED_OTHER, then
     # every thread is promoted: at FIFO on one pinned CPU a thread spinning during the start
@@ -401,4 +426,6 @@ def run(make_node: Callable[[], object], args: Optional[List[str]] = None,
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
+        if latency_fd is not None:
+            os.close(latency_fd)
     return 0
