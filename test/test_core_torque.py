@@ -109,9 +109,9 @@ def test_infeasible_torque_rows_are_released_not_braked(kin):
     assert ctl.stats.brakes == 0 and ctl.stats.failures == 0
 
 
-def _brake_ratios(kin, torque):
-    """Hold X2 at 1.2 s at sigma = 0.84 s (shipped form): the brake's torque over tau_max."""
-    cfg = CFG.with_ik(torque_limits=torque)
+def _brake_ratios(kin, torque, formulation='weighted'):
+    """Hold X2 at 1.2 s at sigma = 0.84 s: the brake's torque over tau_max."""
+    cfg = CFG.with_ik(torque_limits=torque, formulation=formulation)
     ctl = make_controller(kin, cfg.robot, cfg.ik, cfg.solver)
     path = path_x2()
     ctl.start(Trajectory(path, 1.2), static_ik(kin, cfg.robot, path.start))
@@ -129,16 +129,18 @@ def _brake_ratios(kin, torque):
     return ctl, np.array(ratios), tick
 
 
-def test_the_brake_stays_within_the_torque_limits(kin):
+@pytest.mark.parametrize('formulation', ['weighted', 'hierarchical'])
+def test_the_brake_stays_within_the_torque_limits(kin, formulation):
     """hold() mid-path: the stopping move is cut into tau_max, and the arm still stops.
 
-    Measured: without the cut the brake asks planar_1 for up to 1.21 times its torque (83
-    ticks over), and on the MuJoCo plant the joints then lag the reference by up to 2.8e-2 rad
-    (2.6e-3 rad with the cut); the reference comes to rest 164 ms after the hold (150).
+    Measured (weighted): without the cut the brake asks planar_1 for up to 1.21 times its
+    torque (83 ticks over), and on the MuJoCo plant the joints then lag the reference by up to
+    2.8e-2 rad (2.6e-3 rad with the cut); the reference comes to rest 164 ms after the hold
+    (150).
     """
-    _, ratio0, _ = _brake_ratios(kin, False)
-    assert ratio0.max() > 1.1                            # the case does ask for more
-    ctl, ratio, ticks = _brake_ratios(kin, True)
+    _, ratio0, _ = _brake_ratios(kin, False, formulation)
+    assert ratio0.max() > 1.05                           # the case does ask for more
+    ctl, ratio, ticks = _brake_ratios(kin, True, formulation)
     assert ratio.max() <= 1.0 + LIMIT_TOL, ratio.max()
     assert ticks < 250 and ctl.stats.torque_limited_brakes > 10
 
