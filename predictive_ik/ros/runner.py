@@ -210,14 +210,17 @@ def hold_cpu_latency(prog: str = '', path: str = CPU_LATENCY_QOS) -> Optional[in
     The kernel drops the request when the descriptor is closed, by :func:`run` or at the
     process's exit, whatever the way. Refused (no root, no such file): one warning, None.
     """
+    fd = None
     try:
         fd = os.open(path, os.O_WRONLY)
+        os.write(fd, (0).to_bytes(4, sys.byteorder, signed=True))
+        return fd
     except OSError as exc:
+        if fd is not None:
+            os.close(fd)
         print(f'[WARN] {prog or "node"}: --idle-poll refused ({exc.strerror}); idle states left '
               f'as they are (needs write access to {path})', file=sys.stderr, flush=True)
         return None
-    os.write(fd, (0).to_bytes(4, sys.byteorder, signed=True))
-    return fd
 
 
 def normal_priority() -> None:
