@@ -182,6 +182,8 @@ def test_a_dead_joint_stops_the_path(kin):
     status = f.values()
     assert status['brakes'] == f.ctl.stats.brakes and status['torque_limited_brakes'] == \
         f.ctl.stats.torque_limited_brakes and status['torque_releases'] >= 0
+    # the drift stop's brake (a hold, not counted in brakes) was cut into the torque limits
+    assert status['torque_limited_brakes'] >= 1, status
     loop.assert_safe()
     print('dead joint: stopped after', f.stop_records[-1]['ticks'] - t0, 'ticks,',
           f.drift_excess, 'resynchronisations')

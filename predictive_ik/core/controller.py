@@ -112,7 +112,8 @@ class Stats:
     #: infeasible with the rest
     torque_releases: int = 0
     brakes: int = 0
-    #: braking ticks whose stopping move was cut into the torque limits (ik.torque_limits)
+    #: braking ticks whose stopping move was cut into the torque limits (ik.torque_limits;
+    #: the holds of ``hold()`` included, which ``brakes`` does not count)
     torque_limited_brakes: int = 0
     statuses: dict = field(default_factory=dict)
 
