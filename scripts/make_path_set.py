@@ -16,8 +16,14 @@ bottom of the region), made once to check that the shipped configuration general
 (docs/evaluation.md; results in docs/results/pathset_holdout.md). Tests only check its
 format, so that it stays held out.
 
-Usage: ``scripts/make_path_set.py [--holdout] [--out FILE] [--check]``; ``--check`` runs the
-static IK of the evaluation along every path (nominal and perturbed seeds 1-3).
+With ``--holdout2`` it writes config/path_set_holdout2.yaml: a second held-out set, made at
+stop 24 after every method change up to then (a trefoil knot, a Lissajous curve, a star with
+36 deg tips, a raster, a pick-and-place arch, a wave and four more random splines), its T_tot
+from each path's length (HOLDOUT2_SPEEDS), not from runs.
+
+Usage: ``scripts/make_path_set.py [--holdout | --holdout2] [--out FILE] [--check]``;
+``--check`` runs the static IK of the evaluation along every path (nominal and perturbed
+seeds 1-3).
 """
 import argparse
 from pathlib import Path
@@ -28,6 +34,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 DEFAULT_OUT = ROOT / 'config' / 'path_set.yaml'
 HOLDOUT_OUT = ROOT / 'config' / 'path_set_holdout.yaml'
+HOLDOUT2_OUT = ROOT / 'config' / 'path_set_holdout2.yaml'
 #: Largest distance between consecutive points on curved parts [m].
 SPACING = 0.01
 #: Decimals written [m].
@@ -130,6 +137,58 @@ def tilted_circle(center, radius, normal, n=64):
     return np.asarray(center, dtype=float) + radius * (np.cos(t) * a + np.sin(t) * b)
 
 
+def trefoil(center, scale, n=120):
+    """Return a trefoil knot about center: its loops in y-z, its crossings 0.5 scale deep in x."""
+    t = np.linspace(0.0, 2 * np.pi, n + 1)
+    loops_y, loops_z = np.sin(t) + 2 * np.sin(2 * t), np.cos(t) - 2 * np.cos(2 * t)
+    return np.asarray(center, dtype=float) + scale * np.stack(
+        [-0.5 * np.sin(3 * t), loops_y, loops_z], axis=1)
+
+
+def lissajous(center, half_y, half_z, n=160):
+    """Return the closed 3:2 Lissajous curve y = half_y sin 3t, z = half_z sin 2t about center."""
+    t = np.linspace(0.0, 2 * np.pi, n + 1)
+    return np.asarray(center, dtype=float) + np.stack(
+        [np.zeros_like(t), half_y * np.sin(3 * t), half_z * np.sin(2 * t)], axis=1)
+
+
+def star(center, circumradius, radius):
+    """Return a closed pentagram in y-z, its five 36 deg tips filleted."""
+    angles = np.pi / 2 + np.arange(6) * 4 * np.pi / 5
+    tips = [(circumradius * np.cos(a), circumradius * np.sin(a)) for a in angles]
+    start = tuple(0.5 * (np.asarray(tips[0]) + np.asarray(tips[1])))   # mid-stroke: every
+    return filleted_polyline(center, (0, 1, 0), (0, 0, 1),              # tip is inner
+                             [start] + tips[1:] + [start], radius)
+
+
+def raster(center, u, v, length, pitch, strokes, radius):
+    """Return a lawn-mower pattern: strokes along u, pitch apart along v, filleted."""
+    corners = []
+    for k in range(strokes):
+        w = (k - 0.5 * (strokes - 1)) * pitch
+        ends = [(-0.5 * length, w), (0.5 * length, w)]
+        corners += ends if k % 2 == 0 else ends[::-1]
+    return filleted_polyline(center, u, v, corners, radius)
+
+
+def arch(a, b, z_top, radius):
+    """Return a pick-and-place move: up from a to z_top, across, down to b; corners filleted."""
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    u = np.array([b[0] - a[0], b[1] - a[1], 0.0])
+    span = float(np.linalg.norm(u))
+    corners = [(0.0, 0.0), (0.0, z_top - a[2]), (span, z_top - a[2]), (span, b[2] - a[2])]
+    return filleted_polyline(a, u / span, (0, 0, 1), corners, radius)
+
+
+def wave(start, end, amplitude, cycles, n=240):
+    """Return a sine of the given cycles about the segment start -> end, horizontally."""
+    s, e = np.asarray(start, dtype=float), np.asarray(end, dtype=float)
+    lateral = np.cross(e - s, (0.0, 0.0, 1.0))
+    lateral /= np.linalg.norm(lateral)
+    t = np.linspace(0.0, 1.0, n + 1)[:, None]
+    return s + t * (e - s) + amplitude * np.sin(2 * np.pi * cycles * t) * lateral
+
+
 def random_spline(seed, n=8, low=(0.05, -0.55, 1.05), high=(0.55, 0.15, 1.55),
                   min_step=0.15, max_turn=np.deg2rad(100.0)):
     """Return n random points in a box, consecutive ones >= min_step apart, turns <= max_turn.
@@ -217,6 +276,56 @@ def holdout_entries():
     ]
 
 
+#: The second held-out set's speeds: T_tot = L / v at these mean TCP speeds [m/s], fast and
+#: slow, rounded to 0.1 s (fixed before any predictive run; the local method, nominal paths:
+#: s_mean 0.42-0.80 fast, 0.99-1.0 slow).
+HOLDOUT2_SPEEDS = (1.5, 0.35)
+
+
+def holdout2_entries():
+    """Return the second held-out set (stop 24), as entries(): ten shapes of other kinds.
+
+    Made after every method change up to then, so that none was measured on it: a trefoil
+    knot, a 3:2 Lissajous curve, a five-pointed star (36 deg tips, 0.02 m fillets), a raster
+    pattern, a pick-and-place arch, a gentle wave and random splines of seeds 8-11. T_tot by
+    HOLDOUT2_SPEEDS from each path's length, not from any run.
+    """
+    from predictive_ik.paths import SplinePath
+    h = [('trefoil', 'trefoil knot, loops 0.38 x 0.35 m in y-z, crossings 0.07 m deep in x',
+          trefoil((0.3, -0.25, 1.3), 0.07), 'shift'),
+         ('lissajous', '3:2 Lissajous curve 0.5 x 0.4 m in the plane x = 0.4',
+          lissajous((0.4, -0.25, 1.3), 0.25, 0.2), 'shift'),
+         ('star', 'five-pointed star of circumradius 0.22 m in the plane x = 0.35, tips '
+          'filleted to 0.02 m', star((0.35, -0.25, 1.3), 0.22, 0.02), 'shift'),
+         ('raster', 'raster of four 0.45 m strokes 0.12 m apart at z = 1.2 m, U-turns of '
+          'radius 0.04 m', raster((0.3, -0.2, 1.2), (0.6, -0.8, 0), (0.8, 0.6, 0), 0.45, 0.12,
+                                  4, 0.04), 'shift'),
+         ('arch', 'pick and place: 0.35 m up, 0.68 m across at z = 1.45 m, 0.35 m down, '
+          'corners filleted to 0.05 m', arch((0.5, -0.5, 1.1), (0.1, 0.05, 1.1), 1.45, 0.05),
+          'shift'),
+         ('wave', 'wave of 3 cycles, amplitude 0.05 m, about a 0.78 m segment at z = 1.4 m',
+          wave((0.05, -0.5, 1.4), (0.55, 0.1, 1.4), 0.05, 3), 'shift')]
+    h += [(f'spline{k}', f'random smooth spline, 8 points (seed {k})', random_spline(k),
+           'points') for k in (8, 9, 10, 11)]
+    out = []
+    for name, comment, pts, pert in h:
+        pts = np.round(np.asarray(pts, dtype=float), DECIMALS)
+        length = SplinePath(pts).length
+        t_tot = tuple(round(length / v, 1) for v in HOLDOUT2_SPEEDS)
+        out.append((name, comment, pts, t_tot, pert))
+    return out
+
+
+HOLDOUT2_HEADER = """\
+# Second held-out set (issue 13, stop 24): generated by scripts/make_path_set.py --holdout2
+# (do not edit by hand). Ten shapes made after the last method change, never tuned on; T_tot
+# from each length at mean TCP speeds of 1.5 and 0.35 m/s. Format and keys as
+# config/path_set.yaml. Run: scripts/evaluate_pathset.py --path-file
+# config/path_set_holdout2.yaml (docs/results/pathset_holdout2.md).
+paths:
+"""
+
+
 HOLDOUT_HEADER = """\
 # Held-out paths (issue 13): generated by scripts/make_path_set.py --holdout (do not edit by
 # hand). Shapes that the method was never tuned on, kept out of the tests; the format and keys
@@ -265,16 +374,20 @@ PAPER = """\
 """
 
 
-def render(holdout: bool = False) -> str:
-    """Return the YAML text of the path set (or of the held-out set)."""
-    out = [HOLDOUT_HEADER if holdout else HEADER]
-    for name, comment, pts, t_tot, pert in (holdout_entries() if holdout else entries()):
+def render(holdout: bool = False, holdout2: bool = False) -> str:
+    """Return the YAML text of the path set (or of the first or second held-out set)."""
+    if holdout2:
+        header, rows = HOLDOUT2_HEADER, holdout2_entries()
+    else:
+        header, rows = (HOLDOUT_HEADER, holdout_entries()) if holdout else (HEADER, entries())
+    out = [header]
+    for name, comment, pts, t_tot, pert in rows:
         out.append(f'  # {comment}\n')
         out.append(f'  - name: {name}\n    kind: points\n')
         out.append(f'    t_tot: [{", ".join(f"{t:g}" for t in t_tot)}]\n')
         out.append(f'    perturbation: {pert}\n')
         out.append(f'    points: {_points_yaml(pts)}\n')
-    if not holdout:
+    if not (holdout or holdout2):
         out.append(PAPER)
     return ''.join(out)
 
@@ -283,13 +396,15 @@ def main(argv=None) -> int:
     """Write the file; with --check, report the static-IK reach of every path."""
     p = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     p.add_argument('--holdout', action='store_true', help='write the held-out set')
+    p.add_argument('--holdout2', action='store_true', help='write the second held-out set')
     p.add_argument('--out', default=None, help='output file (default: config/path_set.yaml, '
                    'or config/path_set_holdout.yaml with --holdout)')
     p.add_argument('--check', action='store_true', help='static IK along every path')
     args = p.parse_args(argv)
     if args.out is None:
-        args.out = str(HOLDOUT_OUT if args.holdout else DEFAULT_OUT)
-    Path(args.out).write_text(render(args.holdout))
+        args.out = str(HOLDOUT2_OUT if args.holdout2 else
+                       HOLDOUT_OUT if args.holdout else DEFAULT_OUT)
+    Path(args.out).write_text(render(args.holdout, args.holdout2))
     print(f'wrote {args.out}')
     if args.check:
         from predictive_ik.evaluation.reachability import check_path_file
