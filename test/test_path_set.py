@@ -38,16 +38,28 @@ def test_file_is_the_generators_output():
     assert _generator().render() == path_set_file().read_text()
 
 
-def test_holdout_file_is_the_generators_output_and_parses():
-    """The held-out set (never run by the tests, so never tuned on) is well formed."""
-    holdout = config_file('path_set_holdout.yaml')
-    assert _generator().render(holdout=True) == holdout.read_text()
+@pytest.mark.parametrize('which', ['holdout', 'holdout2'])
+def test_holdout_files_are_the_generators_output_and_parse(which):
+    """The held-out sets (never run by the tests, so never tuned on) are well formed."""
+    holdout = config_file(f'path_set_{which}.yaml')
+    assert _generator().render(**{which: True}) == holdout.read_text()
     cases = load_eval_path_file(holdout)
     assert not set(cases) & set(SHAPES)
     for name, case in cases.items():
         assert len(case.t_tot) == 2 and case.t_tot[0] < case.t_tot[1], name
         pts = case.path.points(np.linspace(0.0, case.path.length, 200))
         assert np.all(pts >= LOW - 1e-9) and np.all(pts <= HIGH + 1e-9), name
+
+
+def test_second_holdout_t_tot_follows_the_speed_rule():
+    """T_tot = L / v at the two mean speeds, to 0.1 s: fixed by the path, not by runs."""
+    gen = _generator()
+    cases = load_eval_path_file(config_file('path_set_holdout2.yaml'))
+    assert len(cases) == 10 and not set(cases) & set(load_eval_path_file(
+        config_file('path_set_holdout.yaml')))
+    for name, case in cases.items():
+        want = [round(case.path.length / v, 1) for v in gen.HOLDOUT2_SPEEDS]
+        assert list(case.t_tot) == pytest.approx(want, abs=1e-9), name
 
 
 def test_every_entry_parses_with_a_fast_and_a_slow_t_tot(cases, tmp_path):

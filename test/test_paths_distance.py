@@ -96,6 +96,26 @@ def test_generic_never_worse_than_dense_sampling():
     np.testing.assert_allclose(d, dense, atol=1e-6)
 
 
+def test_points_on_a_curve_with_three_branches_through_one_point():
+    """A 3:2 Lissajous curve passes its centre three times (start, middle, end).
+
+    Refining only the two nearest parts put a point 0.49 mm before the end 0.41 mm off the
+    path, measured to the middle branch.
+    """
+    t = np.linspace(0.0, 2 * np.pi, 161)
+    path = SplinePath(np.stack([0 * t, 0.25 * np.sin(3 * t), 0.2 * np.sin(2 * t)], axis=1))
+    ells = np.concatenate((np.linspace(0.0, path.length, 4001),
+                           path.length - np.linspace(0.0, 5e-3, 51),     # into the end,
+                           0.5 * path.length + np.linspace(-5e-3, 5e-3, 51)))  # the middle
+    assert distance_to_path(path, path.points(ells)).max() < 1e-9
+    rng = np.random.default_rng(3)
+    X = path.points(rng.uniform(0.0, path.length, 2000)) + rng.uniform(-2e-3, 2e-3, (2000, 3))
+    dense, _ = cKDTree(path.points(np.linspace(0.0, path.length, 400001))).query(X)
+    d = distance_to_path(path, X)
+    assert np.all(d <= dense + 1e-12)
+    np.testing.assert_allclose(d, dense, atol=1e-6)
+
+
 def test_points_beyond_the_ends_measure_to_the_end_points():
     for path in (path_x2(), SplinePath([[0, 0, 0], [0.5, 0.2, 0.1], [1.0, 0.0, 0.3]]),
                  SinePath([0, 0, 0], [1, 0, 0], 0.05, 1.5, 0.3, [0, 1, 1])):

@@ -10,9 +10,12 @@ Generic method (any :class:`GeometricPath`):
    samples));
 2. refinement: golden-section search of |c(u) - x|^2 in the path's native parameter u over the
    two sample intervals around the nearest sample (clamped to the path's ends), run until the
-   bracket is below ``GOLDEN_TOLERANCE`` of the native range; the same is done around the
-   nearest candidate that is not a neighbour of the first (another part of the path, e.g.
-   the start of a closed curve whose end was nearest), and the smaller distance is kept.
+   bracket is below ``GOLDEN_TOLERANCE`` of the native range; the same is done around each
+   candidate that is not within ``N_CANDIDATES`` samples of a nearer one (another part of the
+   path: the start of a closed curve whose end was nearest, or each branch through a
+   crossing), and the smallest distance is kept. Refining only the two nearest parts measured
+   a point 0.49 mm before the end of a 3:2 Lissajous curve (three branches through its centre)
+   0.41 mm off the path, to the middle branch, where it was 6e-7 m.
 
 The distance is second order in the location error, so it is accurate to rounding once the
 minimiser is bracketed; the coarse step can only pick a wrong bracket when two distinct parts
@@ -88,12 +91,12 @@ def closest_points(path: GeometricPath, X, spacing: float = DEFAULT_SPACING) -> 
     k = min(N_CANDIDATES, n_samples)
     _, idx = cKDTree(P).query(X, k=k)
     idx = idx.reshape(X.shape[0], k)
-    first = idx[:, 0]
-    far = np.abs(idx - first[:, None]) > k
-    has_far = far.any(axis=1)
-    second = np.where(has_far, idx[np.arange(idx.shape[0]), np.argmax(far, axis=1)], first)
-    rows = np.flatnonzero(has_far)
-    best = np.concatenate((first, second[rows]))
+    # a candidate is refined unless a nearer one lies within k samples of it (the same part)
+    near = np.abs(idx[:, :, None] - idx[:, None, :]) <= k           # (N, k, k)
+    own = ~np.any(np.tril(near, -1), axis=2)                        # (N, k): first of its part
+    own[:, 0] = False                                               # the nearest: below
+    rows, cols = np.nonzero(own)
+    best = np.concatenate((idx[:, 0], idx[rows, cols]))
     Xq = np.concatenate((X, X[rows]))
     lo = u_samples[np.maximum(best - 1, 0)]
     hi = u_samples[np.minimum(best + 1, n_samples - 1)]
@@ -124,11 +127,13 @@ def closest_points(path: GeometricPath, X, spacing: float = DEFAULT_SPACING) -> 
     dist = np.linalg.norm(pts - Xq, axis=1)
     N = X.shape[0]
     if rows.size:
-        alt = dist[N:] < dist[rows]
-        pick = rows[alt]
-        dist[pick] = dist[N:][alt]
-        u_best[pick] = u_best[N:][alt]
-        pts[pick] = pts[N:][alt]
+        # per point, its nearest other part (rows is sorted): the first of each run by distance
+        order = np.lexsort((dist[N:], rows))
+        lead = order[np.r_[True, rows[order][1:] != rows[order][:-1]]]
+        i, j = rows[lead], N + lead
+        pick = dist[j] < dist[i]
+        i, j = i[pick], j[pick]
+        dist[i], u_best[i], pts[i] = dist[j], u_best[j], pts[j]
     return ClosestPoints(dist[:N], path.ell_of_native(u_best[:N]), pts[:N])
 
 
