@@ -6,8 +6,9 @@ import pytest
 
 from predictive_ik import load_config
 from predictive_ik.core.certificate import kkt_certificate
-from predictive_ik.core.formulation import BOUND_MARGIN, PredictiveQP
+from predictive_ik.core.formulation import BOUND_MARGIN, NULL_SPACE_ELBOW_MOVE, PredictiveQP
 from predictive_ik.core.horizon import make_horizon, parabolic_instants, transition
+from predictive_ik.core.kernels import brake_share, task_null_move
 from predictive_ik.core.limits import JointLimits
 from predictive_ik.core.qp import DaqpBackend, OsqpBackend
 
@@ -280,23 +281,86 @@ def test_first_move_ramp_bound_against_brute_force():
 def test_w4_velocity_rows_damp_the_velocity_beyond_the_elbow_request(damps_elbow):
     """w4's velocity rows are sqrt(share) (qd(tau_i) - qd_e,i), against brute force.
 
-    qd_e,i = Je_i rate_i / |Je_i|^2 is the least-norm move of the elbow request, scaled into
-    the velocity bounds (instant 1: Je near singular), and 0 when w4 damps the elbow too.
+    qd_e,i = a_i N Je_i^T rate_i / (Je_i N Je_i^T), N = I - J_i^+ J_i: the least-norm move
+    that meets the elbow request with the task held (NULL_SPACE_ELBOW_MOVE), scaled into the
+    velocity bounds (instant 1: Je near singular) and by the largest a_i <= 1 that keeps the
+    task's least-norm velocity J_i^+ v_i s_i plus the move within min(Qd, Qdd tau_p) where the
+    move drives a joint further out; 0 when w4 damps the elbow too. The elbow level then asks
+    the rate that move meets, Je_i qd_e,i (the request itself when w4 damps the elbow).
     """
+    assert NULL_SPACE_ELBOW_MOVE
     rng = np.random.default_rng(11)
     h = make_horizon(2, parabolic_instants(3, 0.1, T))
     qp = PredictiveQP(h, LIMITS, 3, 'elbow_height', damps_elbow=damps_elbow)
     z, J, v, ec, Je, rate = tick_data(rng, qp)
     Je[0] *= 1e-3
-    qp.update(z, J, v, ec, Je, rate)
+    s_plan = np.array([1.0, 0.8, 0.5])
+    qp.update(z, J, v, ec, Je, rate, s_plan)
     x = rng.normal(size=qp.nv)
     u = x[:qp.nu].reshape(qp.c, N)
     qd = brute_force_states(2, z, u, qp.h.tau)[:, :, 1]
-    qd_e = Je * (rate / np.sum(Je ** 2, axis=1))[:, None]
+    pinv = np.linalg.pinv(J)                                        # (p, n, 3)
+    null = np.eye(N)[None] - pinv @ J
+    move = np.einsum('ijk,ik->ij', null, Je)
+    qd_e = move * (rate / np.einsum('ij,ij->i', Je, move))[:, None]
+    np.testing.assert_allclose(np.einsum('iaj,ij->ia', J, qd_e), 0.0, atol=1e-9)  # task held
+    np.testing.assert_allclose(np.einsum('ij,ij->i', Je, qd_e), rate, rtol=1e-9)  # request met
     over = np.max(np.abs(qd_e) / LIMITS.upper[1], axis=1)
-    assert over[0] > 1.0 and np.all(over[1:] < 1.0)     # the cap acts at instant 1 only
+    assert over[0] > 1.0 and np.all(over[1:] < 1.0)     # the velocity cap acts at instant 1
     qd_e /= np.maximum(over, 1.0)[:, None]
-    qd_e *= not damps_elbow
+    task = np.einsum('ijk,ik->ij', pinv, v * s_plan[:, None])
+    brake = np.minimum(LIMITS.upper[1], LIMITS.upper[2] * qp.h.tau[-1])
+    with np.errstate(divide='ignore'):                  # the bound each joint sets on a_i
+        bound = np.where(qd_e > 0, (brake - task) / qd_e, (brake + task) / -qd_e)
+    share = np.clip(np.min(bound, axis=1), 0.0, 1.0)
+    grid = np.linspace(0.0, 1.0, 10001)
+    for i in range(qp.p):                                # a_i is the largest feasible a
+        total = task[i] + grid[:, None] * qd_e[i]
+        bad = (np.abs(total) > brake) & (np.sign(total) == np.sign(qd_e[i]))
+        ok = ~bad.any(axis=1)
+        assert abs(share[i] - (grid[ok].max() if ok[0] else 0.0)) <= 1e-4
+    assert share.min() < 1.0                            # the brake cap acts somewhere
+    qd_e *= share[:, None] * (not damps_elbow)
     rows = slice(qp._vel_row0, qp._vel_row0 + qp.p * N)
     np.testing.assert_allclose((qp.R[rows] @ x - qp.b[rows]).reshape(qp.p, N),
                                qp._sqrt_vel * (qd - qd_e), atol=1e-10)
+    # the elbow level asks what the capped move meets (the paper's request without w4's move)
+    asked = rate if damps_elbow else np.einsum('ij,ij->i', Je, qd_e)
+    elbow = qp.level_rows['secondary']
+    np.testing.assert_allclose(qp.R[elbow] @ x - qp.b[elbow],
+                               np.einsum('ij,ij->i', Je, qd) - asked, atol=1e-10)
+
+
+@pytest.mark.parametrize('m', [3, 6])
+def test_task_null_move_against_the_pseudo_inverse(m):
+    """N w = w - J^+ J w and J^+ v s for random J (m x 9); a rank-deficient J leaves both."""
+    rng = np.random.default_rng(m)
+    work = np.zeros(m * (m + 2))
+    task = np.zeros(N)
+    for _ in range(50):
+        Ji, w, vi = rng.normal(size=(m, N)), rng.normal(size=N), rng.normal(size=m)
+        got = w.copy()
+        assert task_null_move(Ji, vi, 0.7, got, task, work)
+        np.testing.assert_allclose(got, (np.eye(N) - np.linalg.pinv(Ji) @ Ji) @ w, atol=1e-10)
+        np.testing.assert_allclose(Ji @ got, 0.0, atol=1e-10)
+        np.testing.assert_allclose(task, np.linalg.pinv(Ji) @ (0.7 * vi), atol=1e-10)
+    Ji = rng.normal(size=(m, N))
+    Ji[-1] = Ji[0]                                       # rank m - 1: no Cholesky pivot
+    got, task[:] = w.copy(), 0.0
+    assert not task_null_move(Ji, vi, 1.0, got, task, work)
+    np.testing.assert_array_equal(got, w)
+    assert not task.any()
+
+
+def test_brake_share_is_the_largest_feasible_fraction():
+    rng = np.random.default_rng(4)
+    brake = np.full(N, 1.2)
+    grid = np.linspace(0.0, 1.0, 20001)
+    for _ in range(200):
+        task, move = rng.uniform(-1.5, 1.5, N), rng.normal(size=N)
+        got = brake_share(task, move, 0.8, brake)
+        total = task[None] + grid[:, None] * 0.8 * move[None]
+        bad = (np.abs(total) > brake) & (np.sign(total) == np.sign(move))
+        ok = ~bad.any(axis=1)
+        want = grid[ok].max() if ok.any() and ok[0] else 0.0
+        assert abs(got - want) <= 1e-4

@@ -479,7 +479,8 @@ class PredictiveIK:
         self._predict_and_evaluate()
         self._task_terms(measured_tcp)
         qp = self.qp
-        qp.update(self.z, self._Jm, self._v, self._ec_tau, self._Jez, self._elbow_rate)
+        qp.update(self.z, self._Jm, self._v, self._ec_tau, self._Jez, self._elbow_rate,
+                  self._s_plan)
         if self._torque:
             self._torque_rows()
         bounded = self._first_move

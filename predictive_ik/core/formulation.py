@@ -49,6 +49,18 @@ JERK_INTEGRAL = True
 #: its largest feasible value was 0.0012 (docs/motion_quality.md, the crawl). The plan may
 #: still slow down ahead of a corner.
 NO_PLANNED_SPEEDUP = True
+#: w4's free elbow move is the least-norm one that raises the elbow with the task held,
+#: qd_e = a N Je^T xd_2 / (Je N Je^T), N = I - J^+ J at q_hat(tau_i), and the elbow level asks
+#: what that move meets, a xd_2 (kernels.fill_residuals). a <= 1 is the largest share that
+#: keeps the task's least-norm velocity J^+ x' s_i plus the move within the speed each joint
+#: can shed inside the horizon, min(Qd, Qdd tau_p), where the move drives the joint further
+#: out (kernels.brake_share). Before, qd_e = Je^T xd_2 / |Je|^2 moved iiwa_2 alone, and w4
+#: damped the joints that keep the TCP on the path while the elbow rises: on the slow rows of
+#: the path sets the elbow stayed 0.03-0.06 m below the local method's (docs/motion_quality.md,
+#: *The elbow's move with the task held*). Without the cap the elbow rose as high, but slow
+#: paths left by up to 9.8e-4 m (1.7e-5 m before), the joints at their velocity limits at a turn.
+#: r = 2 only: with jerk as the input (r = 3) spline1 at 4 s met an infeasible tick.
+NULL_SPACE_ELBOW_MOVE = True
 #: Level names, in priority order.
 LEVELS = ('task', 'scaling', 'secondary', 'smoothing')
 #: The torque rows keep this far inside tau_max [N m] (as BOUND_MARGIN for (22)).
@@ -240,6 +252,14 @@ class PredictiveQP:
         self._hi_d = limits.upper[:r][:, None, :] - margin
         self._cost_cache = {}      # hierarchical levels: (row weights, constant part of P)
         self._neg_qd_free = np.zeros((p, n))     # kernel work: qd_free
+        # kernel work: N Je^T, the task's velocity, the elbow's requests, the Gram matrix and
+        # two right-hand sides
+        self._elbow_work = np.zeros(2 * n + p + m * (m + 2))
+        self._ones_p = np.ones(p)
+        #: the speed each joint can shed within the horizon, min(Qd, Qdd tau_p) [rad/s]: the
+        #: cap of the task's velocity plus the elbow's move (kernels.brake_share)
+        self._qd_brake = np.minimum(self._qd_max, limits.upper[2] * h.tau[-1])
+        self._null_elbow = NULL_SPACE_ELBOW_MOVE and r == 2
         self._affine_bounds()
 
     # ----------------------------------------------------------------- structure helpers
@@ -326,7 +346,7 @@ class PredictiveQP:
         return A4, b4
 
     # ----------------------------------------------------------------- per tick
-    def update(self, z0, J, v, e_c_gain, Je_z, elbow_rate) -> None:
+    def update(self, z0, J, v, e_c_gain, Je_z, elbow_rate, s_plan=None) -> None:
         """Write the residuals and the bounds of one tick, in place.
 
         Args:
@@ -336,15 +356,20 @@ class PredictiveQP:
             e_c_gain: (m,) CLIK term K e_c of (19), or (p, m) one per instant [m/s].
             Je_z: (p, n) elbow-height Jacobian rows at q_hat(tau_i) (elbow_height only).
             elbow_rate: (p,) desired elbow z velocity |d eta / d sigma| (elbow_height only).
+            s_plan: (p,) the last plan's s_i, which scale the task's velocity in the cap of
+                the elbow's move (None: 1).
         """
         elbow = self.secondary == 'elbow_height'
+        if s_plan is None:
+            s_plan = self._ones_p
         if e_c_gain.ndim == 1:
             e_c_gain = e_c_gain.reshape(1, -1)
         kernels.fill_residuals(self.R, self.b, self.F1s, self.L1s, z0, J, v, e_c_gain,
                                self.clik_scaled, Je_z, elbow_rate,
                                self.level_rows['secondary'].start if elbow else -1,
                                self._vel_row0, self._sqrt_vel, self.nu, self._neg_qd_free,
-                               self.damps_elbow, self._qd_max)
+                               self.damps_elbow, self._qd_max, self._null_elbow,
+                               s_plan, self._qd_brake, self._elbow_work)
         if self.secondary == 'joint_range':
             np.matmul(self.Ls[0], z0.T, out=self._free[0])
             np.subtract(self._mid, self._free[0], out=self._b3v)

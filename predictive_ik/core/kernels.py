@@ -41,7 +41,8 @@ def predict_configurations(Ls0, z, half_F0, plan, plan_prev, Q):
 
 @njit(**JIT)
 def fill_residuals(R, b, F1s, L1s, z, J, v, ec, clik_scaled, Je_z, elbow_rate, elbow_row0,
-                   vel_row0, sqrt_vel, nu, qd_free, damp_elbow, qd_max):
+                   vel_row0, sqrt_vel, nu, qd_free, damp_elbow, qd_max, null_elbow, s_plan,
+                   qd_brake, work):
     """Write the tick's values of w1 (18)-(19), the elbow level w3 and w4's velocity targets.
 
     With qd_free[i] = L1s[i] z' (the free velocity at tau_i) and the moves u (c n) in x:
@@ -53,10 +54,13 @@ def fill_residuals(R, b, F1s, L1s, z, J, v, ec, clik_scaled, Je_z, elbow_rate, e
         w3 rows (elbow_row0 >= 0): R = F1s[i, c] Je_z[i] over u_c,
                          b = -Je_z[i] qd_free[i] + elbow_rate[i]
         w4 rows vel_row0 + i n + j (r >= 2): b = sqrt_vel (qd_e[i, j] - qd_free[i, j]), with
-                         qd_e[i] = Je_z[i] elbow_rate[i] / |Je_z[i]|^2 the least-norm velocity
-                         of the elbow's request (elbow level, damp_elbow False), else 0;
-                         scaled down to lie within qd_max (near an elbow singularity,
-                         |Je_z| -> 0, the request is not one the joints can meet)
+                         qd_e[i] the least-norm velocity of the elbow's request (elbow level,
+                         damp_elbow False), else 0: Je_z[i] rate / |Je_z[i]|^2, or with
+                         null_elbow N Je_z[i] rate / (Je_z N Je_z), N = I - J^+ J (the task
+                         held; task_null_move); scaled down to lie within qd_max (near an elbow
+                         singularity, |Je_z| -> 0, the request is not one the joints can meet)
+                         and, with null_elbow, by brake_share against the task's own velocity
+                         J^+ v s_plan and qd_brake; the elbow row then asks Je_z qd_e[i]
 
     Args:
         R, b: the stacked residual (rows x nv) and its target; other entries are left as set.
@@ -67,6 +71,9 @@ def fill_residuals(R, b, F1s, L1s, z, J, v, ec, clik_scaled, Je_z, elbow_rate, e
         Je_z: (p, n) elbow-z Jacobian rows; elbow_rate: (p,) desired elbow z speed [m/s].
         nu: number of move variables c n; qd_free: (p, n) work array.
         damp_elbow: w4 damps the elbow's move too (qd_e = 0); qd_max: (n,) velocity bounds.
+        null_elbow: the elbow's move with the task held, capped (NULL_SPACE_ELBOW_MOVE).
+        s_plan: (p,) the last plan's s_i; qd_brake: (n,) min(Qd, Qdd tau_p) [rad/s].
+        work: 2 n + p + m (m + 2) values.
     """
     p, c = F1s.shape
     m, n = J.shape[1], J.shape[2]
@@ -94,6 +101,32 @@ def fill_residuals(R, b, F1s, L1s, z, J, v, ec, clik_scaled, Je_z, elbow_rate, e
             else:
                 R[row, nu + i] = -v[i, a]
                 b[row] = ec[ie, a] - acc
+    nw, task_qd, rate = work[:n], work[n:2 * n], work[2 * n:2 * n + p]
+    for i in range(p):
+        rate[i] = elbow_rate[i]
+    if r >= 2:
+        for i in range(p):
+            gain = 0.0
+            for j in range(n):
+                nw[j] = Je_z[i, j]
+            if elbow_row0 >= 0 and not damp_elbow:
+                capped = null_elbow and task_null_move(J[i], v[i], s_plan[i], nw, task_qd,
+                                                       work[2 * n + p:])
+                nrm2 = 0.0
+                for j in range(n):
+                    nrm2 += Je_z[i, j] * nw[j]
+                if nrm2 > 1e-12:
+                    gain = elbow_rate[i] / nrm2
+                    worst = 0.0
+                    for j in range(n):
+                        worst = max(worst, abs(gain * nw[j]) / qd_max[j])
+                    if worst > 1.0:
+                        gain /= worst
+                    if capped:
+                        gain *= brake_share(task_qd, nw, gain, qd_brake)
+                        rate[i] = gain * nrm2       # the request the capped move meets
+            for j in range(n):
+                b[vel_row0 + i * n + j] = sqrt_vel * (gain * nw[j] - qd_free[i, j])
     if elbow_row0 >= 0:
         for i in range(p):
             row = elbow_row0 + i
@@ -104,23 +137,87 @@ def fill_residuals(R, b, F1s, L1s, z, J, v, ec, clik_scaled, Je_z, elbow_rate, e
             acc = 0.0
             for j in range(n):
                 acc += Je_z[i, j] * qd_free[i, j]
-            b[row] = elbow_rate[i] - acc
-    if r >= 2:
-        for i in range(p):
-            gain = 0.0
-            if elbow_row0 >= 0 and not damp_elbow:
-                nrm2 = 0.0
-                for j in range(n):
-                    nrm2 += Je_z[i, j] * Je_z[i, j]
-                if nrm2 > 1e-12:
-                    gain = elbow_rate[i] / nrm2
-                    worst = 0.0
-                    for j in range(n):
-                        worst = max(worst, abs(gain * Je_z[i, j]) / qd_max[j])
-                    if worst > 1.0:
-                        gain /= worst
+            b[row] = rate[i] - acc
+
+
+@njit(**JIT)
+def task_null_move(Ji, vi, si, w, task_qd, work):
+    """Set w to N w, N = I - Ji^+ Ji, and task_qd to Ji^+ vi si (the task's least-norm move).
+
+    Ji^+ = Ji^T (Ji Ji^T)^-1 by a Cholesky factor of the m x m Gram matrix (work: m (m + 2)
+    values). Returns False, w and task_qd untouched, when Ji has rank below m (a pivot
+    <= 1e-12).
+    """
+    m, n = Ji.shape
+    G = work[:m * m]
+    y = work[m * m:m * m + m]
+    t = work[m * m + m:m * m + 2 * m]
+    for a in range(m):
+        acc = 0.0
+        for j in range(n):
+            acc += Ji[a, j] * w[j]
+        y[a] = acc
+        t[a] = vi[a] * si if a < vi.shape[0] else 0.0
+        for c in range(a + 1):
+            acc = 0.0
             for j in range(n):
-                b[vel_row0 + i * n + j] = sqrt_vel * (gain * Je_z[i, j] - qd_free[i, j])
+                acc += Ji[a, j] * Ji[c, j]
+            G[a * m + c] = acc
+    for a in range(m):                       # G = L L^T, L in the lower triangle of G
+        for c in range(a + 1):
+            acc = G[a * m + c]
+            for k in range(c):
+                acc -= G[a * m + k] * G[c * m + k]
+            if a == c:
+                if acc <= 1e-12:
+                    return False
+                G[a * m + a] = np.sqrt(acc)
+            else:
+                G[a * m + c] = acc / G[c * m + c]
+    gram_solve(G, m, y)
+    gram_solve(G, m, t)
+    for j in range(n):
+        acc = 0.0
+        acc_t = 0.0
+        for a in range(m):
+            acc += Ji[a, j] * y[a]
+            acc_t += Ji[a, j] * t[a]
+        w[j] -= acc
+        task_qd[j] = acc_t
+    return True
+
+
+@njit(**JIT)
+def gram_solve(L, m, y):
+    """Set y to (L L^T)^-1 y, L the lower triangle of the m x m row-major array L."""
+    for a in range(m):
+        acc = y[a]
+        for k in range(a):
+            acc -= L[a * m + k] * y[k]
+        y[a] = acc / L[a * m + a]
+    for a in range(m - 1, -1, -1):
+        acc = y[a]
+        for k in range(a + 1, m):
+            acc -= L[k * m + a] * y[k]
+        y[a] = acc / L[a * m + a]
+
+
+@njit(**JIT)
+def brake_share(task_qd, move, gain, qd_brake):
+    """Return the largest a in [0, 1] that keeps the joints within qd_brake.
+
+    |task_qd_j + a gain move_j| <= qd_brake_j on the side the move drives joint j to (the
+    other side is left to the QP's bounds); qd_brake is the speed a joint can shed within the
+    horizon [rad/s].
+    """
+    share = 1.0
+    for j in range(task_qd.shape[0]):
+        e = gain * move[j]
+        if e > 0.0:
+            share = min(share, (qd_brake[j] - task_qd[j]) / e)
+        elif e < 0.0:
+            share = min(share, (qd_brake[j] + task_qd[j]) / -e)
+    return max(share, 0.0)
 
 
 @njit(**JIT)
