@@ -52,7 +52,8 @@ def fill_residuals(R, b, F1s, L1s, z, J, v, ec, clik_scaled, Je_z, elbow_rate, e
                          K e_c,a = ec[i, a] (one correction per instant) or ec[0, a] (one
                          for all, (19))
         w3 rows (elbow_row0 >= 0): R = F1s[i, c] Je_z[i] over u_c,
-                         b = -Je_z[i] qd_free[i] + elbow_rate[i]
+                         b = -Je_z[i] qd_free[i] + elbow_rate[i] (with null_elbow, what the
+                         capped move below meets, Je_z[i] qd_e[i])
         w4 rows vel_row0 + i n + j (r >= 2): b = sqrt_vel (qd_e[i, j] - qd_free[i, j]), with
                          qd_e[i] the least-norm velocity of the elbow's request (elbow level,
                          damp_elbow False), else 0: Je_z[i] rate / |Je_z[i]|^2, or with
