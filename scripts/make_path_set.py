@@ -374,20 +374,23 @@ PAPER = """\
 """
 
 
-def render(holdout: bool = False, holdout2: bool = False) -> str:
-    """Return the YAML text of the path set (or of the first or second held-out set)."""
-    if holdout2:
-        header, rows = HOLDOUT2_HEADER, holdout2_entries()
-    else:
-        header, rows = (HOLDOUT_HEADER, holdout_entries()) if holdout else (HEADER, entries())
+#: The sets this script writes: name -> (header, entries, default output file).
+SETS = {'main': (HEADER, entries, DEFAULT_OUT),
+        'holdout': (HOLDOUT_HEADER, holdout_entries, HOLDOUT_OUT),
+        'holdout2': (HOLDOUT2_HEADER, holdout2_entries, HOLDOUT2_OUT)}
+
+
+def render(which: str = 'main') -> str:
+    """Return the YAML text of one set of SETS (the paper's X1 and X2 only in 'main')."""
+    header, rows, _ = SETS[which]
     out = [header]
-    for name, comment, pts, t_tot, pert in rows:
+    for name, comment, pts, t_tot, pert in rows():
         out.append(f'  # {comment}\n')
         out.append(f'  - name: {name}\n    kind: points\n')
         out.append(f'    t_tot: [{", ".join(f"{t:g}" for t in t_tot)}]\n')
         out.append(f'    perturbation: {pert}\n')
         out.append(f'    points: {_points_yaml(pts)}\n')
-    if not (holdout or holdout2):
+    if which == 'main':
         out.append(PAPER)
     return ''.join(out)
 
@@ -395,16 +398,18 @@ def render(holdout: bool = False, holdout2: bool = False) -> str:
 def main(argv=None) -> int:
     """Write the file; with --check, report the static-IK reach of every path."""
     p = argparse.ArgumentParser(description=__doc__.split('\n')[0])
-    p.add_argument('--holdout', action='store_true', help='write the held-out set')
-    p.add_argument('--holdout2', action='store_true', help='write the second held-out set')
+    which = p.add_mutually_exclusive_group()
+    which.add_argument('--holdout', dest='which', action='store_const', const='holdout',
+                       default='main', help='write the held-out set')
+    which.add_argument('--holdout2', dest='which', action='store_const', const='holdout2',
+                       help='write the second held-out set')
     p.add_argument('--out', default=None, help='output file (default: config/path_set.yaml, '
                    'or config/path_set_holdout.yaml with --holdout)')
     p.add_argument('--check', action='store_true', help='static IK along every path')
     args = p.parse_args(argv)
     if args.out is None:
-        args.out = str(HOLDOUT2_OUT if args.holdout2 else
-                       HOLDOUT_OUT if args.holdout else DEFAULT_OUT)
-    Path(args.out).write_text(render(args.holdout, args.holdout2))
+        args.out = str(SETS[args.which][2])
+    Path(args.out).write_text(render(args.which))
     print(f'wrote {args.out}')
     if args.check:
         from predictive_ik.evaluation.reachability import check_path_file

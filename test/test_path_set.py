@@ -42,7 +42,7 @@ def test_file_is_the_generators_output():
 def test_holdout_files_are_the_generators_output_and_parse(which):
     """The held-out sets (never run by the tests, so never tuned on) are well formed."""
     holdout = config_file(f'path_set_{which}.yaml')
-    assert _generator().render(**{which: True}) == holdout.read_text()
+    assert _generator().render(which) == holdout.read_text()
     cases = load_eval_path_file(holdout)
     assert not set(cases) & set(SHAPES)
     for name, case in cases.items():

@@ -158,7 +158,7 @@ def task_null_move(Ji, vi, si, w, task_qd, work):
         for j in range(n):
             acc += Ji[a, j] * w[j]
         y[a] = acc
-        t[a] = vi[a] * si if a < vi.shape[0] else 0.0
+        t[a] = vi[a] * si
         for c in range(a + 1):
             acc = 0.0
             for j in range(n):
