@@ -6,7 +6,8 @@ plus the local method on every entry and T_tot of the path file (default config/
 seeds 0..--seeds (0 = nominal; the acceptance asks --seeds 3), ideal plant, until rest.
 Criteria and columns: predictive_ik/evaluation/pathset.py. Columns: fin = finished (at rest
 after T_tot), s_mean and e_paper over sigma < T_tot, e_max [m] over the whole run, chat% =
-chatter share [%], jerk = RMS jerk [rad/s^3], z_elb = mean elbow height [m], viol = ticks over
+chatter share [%], jerk = RMS jerk [rad/s^3], swg/s = swings of the applied acceleration
+between its bounds per second (metrics.py), z_elb = mean elbow height [m], viol = ticks over
 a limit, fail = solver failures (braking), lvl = ticks with a failed later level of (20),
 wall = wall time of the run [s].
 

@@ -7,6 +7,7 @@ from predictive_ik.evaluation.metrics import (acceleration_jumps, chatter_metric
                                               compute_metrics, LIMIT_TOL, limit_violation_ticks,
                                               METRIC_KEYS, motion_window,
                                               reference_torque, rest_tick, REST_VELOCITY,
+                                              swing_count, SWING_FRACTION, SWING_WINDOW,
                                               torque_metrics)
 from predictive_ik.evaluation.paper import paper_table1, paper_table2, paper_table3
 from predictive_ik.evaluation.tables import (aggregate, cell, table1, table2, tables_markdown,
@@ -132,6 +133,59 @@ def test_chatter_share_and_jerk_on_known_signals():
     lo[1], hi[1] = -2.0, 2.0
     step[2:, 1] = 1.5
     assert chatter_metrics(step, lo, hi, T)['chatter_ticks'] == 1
+
+
+def _swings_brute_force(a: np.ndarray, lo: float, hi: float, window: int) -> int:
+    """Count the swings of one joint by their definition, pair of ticks by pair of ticks.
+
+    A swing: ticks k1 < k2 at one bound, no tick of that bound between them, some tick at the
+    other bound in between, and k2 - k1 <= window.
+    """
+    side = np.where(a >= SWING_FRACTION * hi, 1, np.where(a <= SWING_FRACTION * lo, -1, 0))
+    count = 0
+    for k1 in np.flatnonzero(side):
+        same = np.flatnonzero(side[k1 + 1:] == side[k1])
+        if not same.size:
+            continue
+        k2 = k1 + 1 + same[0]
+        if np.any(side[k1 + 1:k2] == -side[k1]) and k2 - k1 <= window:
+            count += 1
+    return count
+
+
+def test_swings_count_excursions_between_the_bounds():
+    """Bound, other bound, back within 50 ms is a swing; a switch held longer is not."""
+    k, w = 400, int(round(SWING_WINDOW / T))
+    assert w == 50
+    qdd = np.zeros((k, N))
+    # joint 0: +12 (10-19), -12 (30-39), +12 (50-59): back within 50 - 19 = 31 ticks: 1 swing;
+    # then -12 at 150-159: +12 -> -12 -> ... the -12 run at 30-39 had +12 on both sides
+    qdd[10:20, 0], qdd[30:40, 0], qdd[50:60, 0], qdd[150:160, 0] = 12.0, -12.0, 12.0, -12.0
+    # joint 1: a time-optimal switch, +12 for 100 ticks, then -12 held: no swing
+    qdd[0:100, 1], qdd[106:250, 1] = 12.0, -12.0
+    # joint 2: a period-8 oscillation between +-10 (above 0.8 of the bound), 10 periods
+    qdd[200:280, 2] = np.tile([10.0] * 4 + [-10.0] * 4, 10)
+    # joint 3: the same at +-9, below 0.8 of the bound: not at a bound
+    qdd[200:280, 3] = np.tile([9.0] * 4 + [-9.0] * 4, 10)
+    counts = [swing_count(qdd[:, j:j + 1], LOWER[2, :1], UPPER[2, :1], w) for j in range(N)]
+    assert counts[:4] == [1, 0, 18, 0]
+    assert swing_count(qdd, LOWER[2], UPPER[2], w) == 19
+    # against the definition on random bang-bang signals
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        a = rng.choice([-12.0, -11.0, 0.0, 11.0, 12.0], size=(300, 1),
+                       p=[0.05, 0.05, 0.8, 0.05, 0.05])
+        a = np.repeat(a[::3], 3, axis=0)
+        assert swing_count(a, LOWER[2, :1], UPPER[2, :1], w) == _swings_brute_force(
+            a[:, 0], LOWER[2, 0], UPPER[2, 0], w)
+    # in compute_metrics: over the motion, and per second of it
+    log = _log(1000, 2.0, _circle_offset(path_x1(), 1000, 0.0))
+    log['qd'][:600, 2] = 0.1                         # at rest from tick 600
+    log['qdd'][200:280, 2] = qdd[200:280, 2]
+    log['qdd'][700:780, 2] = qdd[200:280, 2]         # after rest: not counted
+    m = compute_metrics(log, path_x1(), 2.0, LOWER, UPPER, T)
+    assert m['swings'] == 18
+    assert m['swing_rate'] == pytest.approx(18 / 0.601)
 
 
 def test_chatter_is_taken_until_rest():

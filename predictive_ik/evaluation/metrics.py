@@ -27,6 +27,12 @@ Definitions (all in SI units; row k of the log is the state after tick k):
   ``qdd_jump_max = max |da_k,j|`` [rad/s^2] the largest jump;
 * ``jerk_rms = sqrt(mean_(k,j) (da_k,j / T)^2)`` [rad/s^3] over the motion's ticks and all
   joints (finite-difference jerk of the applied acceleration);
+* ``swings``: over the motion's ticks and all joints, the number of excursions of a joint's
+  applied acceleration from one bound to the other and back within ``SWING_WINDOW`` (a tick
+  counts as at a bound when ``qdd >= SWING_FRACTION qdd_max`` or ``<= SWING_FRACTION
+  qdd_min``): an oscillation between the bounds that the one-tick chatter no longer sees once
+  the move's rate is bounded; a time-optimal switch from one bound to the other, held there,
+  is not one. ``swing_rate`` is their number per second of motion [1/s];
 * ``t_solve_mean / p99 / max`` [s]: the controller's step time (``cmd.solve_time``) over all
   logged ticks; ``deadline_misses``: ticks whose step took longer than the period T;
 * ``limit_violations``: ticks on which any |q|, |qd|, |qdd| of the reference exceeds its bound
@@ -57,9 +63,16 @@ REST_VELOCITY = 1e-4
 #: Chatter threshold as a fraction of half the acceleration range (module doc) [-].
 CHATTER_FRACTION = 0.5
 
+#: A swing (module doc): at SWING_FRACTION of a bound, to the other bound and back within
+#: SWING_WINDOW [-, s]. A reversal at the rate bound takes 6 ms; a joint needs Qd / Qdd,
+#: 0.11-0.20 s, to reach its velocity limit, so a move undone within 50 ms is an oscillation.
+SWING_FRACTION = 0.8
+SWING_WINDOW = 0.05
+
 #: Keys of the metrics dict, in the order of results.json.
 METRIC_KEYS = ('e_max', 'e_mean', 'e_max_paper', 'e_mean_paper', 's_mean', 'z_elb_mean',
-               'chatter', 'chatter_ticks', 'qdd_jump_max', 'jerk_rms', 't_solve_mean',
+               'chatter', 'chatter_ticks', 'qdd_jump_max', 'jerk_rms', 'swings', 'swing_rate',
+               't_solve_mean',
                't_solve_p99', 't_solve_max', 'deadline_misses', 'limit_violations',
                'solver_failures', 'duration', 'completed', 'finished', 't_finish', 'ticks',
                'torque_demand', 'torque_over_ticks', 'torque_saturated_ticks')
@@ -156,6 +169,39 @@ def chatter_metrics(qdd: np.ndarray, qdd_lower: np.ndarray, qdd_upper: np.ndarra
             'jerk_rms': float(np.sqrt(np.mean(np.square(da / period)))) if da.size else 0.0}
 
 
+def swing_count(qdd: np.ndarray, qdd_lower: np.ndarray, qdd_upper: np.ndarray,
+                window_ticks: int) -> int:
+    """Count the swings of ticks ``qdd`` (module doc): bound, other bound, back within a window.
+
+    Per joint, the ticks at a bound form runs of one sign; a run of one sign between two runs
+    of the other is a swing when the gap from the end of the run before it to the start of the
+    run after it is at most ``window_ticks``.
+
+    Args:
+        qdd: (K, n) applied acceleration [rad/s^2].
+        qdd_lower, qdd_upper: (n,) acceleration bounds [rad/s^2].
+        window_ticks: SWING_WINDOW in ticks.
+    """
+    qdd = np.asarray(qdd, dtype=float)
+    side = (np.where(qdd >= SWING_FRACTION * np.asarray(qdd_upper, dtype=float), 1, 0)
+            - np.where(qdd <= SWING_FRACTION * np.asarray(qdd_lower, dtype=float), 1, 0))
+    count = 0
+    for j in range(side.shape[1]):
+        ticks = np.flatnonzero(side[:, j])
+        if ticks.size < 3:
+            continue
+        signs = side[ticks, j]
+        new = np.flatnonzero(np.diff(signs)) + 1        # first tick of each later run
+        starts = np.concatenate(([0], new))
+        ends = np.concatenate((new - 1, [ticks.size - 1]))
+        run_sign, run_start, run_end = signs[starts], ticks[starts], ticks[ends]
+        # runs 1..-2 whose neighbours are of the other sign, and the gap across them
+        inner = np.arange(1, run_sign.size - 1)
+        gap = run_start[inner + 1] - run_end[inner - 1]
+        count += int(np.count_nonzero(gap <= window_ticks))
+    return count
+
+
 def reference_torque(inverse_dynamics, q: np.ndarray, qd: np.ndarray,
                      qdd: np.ndarray) -> np.ndarray:
     """(K, n) tau_ref,k = M(q_k-1) qdd_k + h(q_k-1, qd_k-1) [N m] (module doc; offline).
@@ -240,8 +286,11 @@ def compute_metrics(log: Mapping[str, np.ndarray], path, t_tot: float, lower: np
         's_mean': float(np.mean(np.asarray(log['s'], dtype=float)[win])),
         'z_elb_mean': float(np.mean(np.asarray(log['elbow_z'], dtype=float)[win])),
     }
-    out.update(chatter_metrics(np.asarray(log['qdd'], dtype=float)[motion], lower[2], upper[2],
-                               period))
+    qdd_motion = np.asarray(log['qdd'], dtype=float)[motion]
+    out.update(chatter_metrics(qdd_motion, lower[2], upper[2], period))
+    swings = swing_count(qdd_motion, lower[2], upper[2], int(round(SWING_WINDOW / period)))
+    out['swings'] = swings
+    out['swing_rate'] = swings / (qdd_motion.shape[0] * period)
     out.update({
         't_solve_mean': float(np.mean(st)),
         't_solve_p99': float(np.percentile(st, SOLVE_PERCENTILE)),

@@ -132,7 +132,8 @@ def verdict(rec: dict, local: Optional[dict], slow: Optional[float]) -> List[str
 
 
 HEAD = (f'{"path":<9}{"T_tot":>6} {"method":<22}{"seed":>4} {"fin":>3} {"s_mean":>6} '
-        f'{"e_max":>9} {"e_paper":>9} {"chat%":>6} {"jerk":>8} {"z_elb":>5} {"viol":>4} '
+        f'{"e_max":>9} {"e_paper":>9} {"chat%":>6} {"jerk":>8} {"swg/s":>6} {"z_elb":>5} '
+        f'{"viol":>4} '
         f'{"fail":>5} {"lvl":>5} {"wall":>6}  verdict')
 
 
@@ -152,6 +153,7 @@ def line(rec: dict, fails: Optional[List[str]]) -> str:
     return lead + (f"{'yes' if rec['finished'] else 'no':>3} {rec['s_mean']:>6.3f} "
                    f"{rec['e_max']:>9.2e} {rec['e_max_paper']:>9.2e} "
                    f"{100 * rec['chatter']:>6.2f} {rec['jerk_rms']:>8.3g} "
+                   f"{rec.get('swing_rate', float('nan')):>6.1f} "
                    f"{rec['z_elb_mean']:>5.2f} {rec['limit_violations']:>4d} "
                    f"{rec['solver_failures']:>5d} {failed_levels(rec):>5d} "
                    f"{rec.get('wall_time', float('nan')):>6.1f}  {v}")

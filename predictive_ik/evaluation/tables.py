@@ -25,13 +25,13 @@ _METRICS1 = (('e_max_paper', 'e_max (sigma < T_tot) [m]'),
 _METRICS2 = (('e_max_paper', 'e_max (sigma < T_tot) [m]'),
              ('e_mean_paper', 'e_mean (sigma < T_tot) [m]'), ('s_mean', 's_mean'))
 _AVERAGED = ('e_max', 'e_mean', 'e_max_paper', 'e_mean_paper', 's_mean', 'z_elb_mean',
-             'chatter', 'qdd_jump_max', 'jerk_rms', 't_solve_mean', 't_solve_p99',
+             'chatter', 'qdd_jump_max', 'jerk_rms', 'swing_rate', 't_solve_mean', 't_solve_p99',
              't_solve_max', 'duration', 't_finish')
 _SUMMED = ('deadline_misses', 'limit_violations', 'solver_failures', 'ticks', 'chatter_ticks')
 #: Summed over the seeds where every run has them (None: n/a, e.g. no plant, older records).
 _SUMMED_OPTIONAL = ('torque_over_ticks', 'torque_saturated_ticks')
 #: Largest over the seeds, besides the mean.
-_MAXIMA = ('e_max', 'chatter', 'torque_demand')
+_MAXIMA = ('e_max', 'chatter', 'swing_rate', 'torque_demand')
 
 Key = Tuple[str, float, str, str]
 
@@ -237,7 +237,10 @@ WHOLE_RUN_NOTE = (
     'runs; e_max, e_mean over the whole run (mean over seeds; worst = largest seed); chatter = '
     "share of the ticks until rest on which some joint's applied acceleration jumps by more "
     'than half its range (6 rad/s^2) in one tick; jerk = RMS over joints and ticks of the '
-    'one-tick difference of the applied acceleration / T; t_finish = time of rest [s]. '
+    "one-tick difference of the applied acceleration / T; swings = excursions of a joint's "
+    'applied acceleration from one bound to the other and back within 50 ms (at 0.8 of each '
+    'bound), per second until rest (mean, worst seed): an oscillation that the one-tick '
+    'chatter does not see once the rate of the move is bounded; t_finish = time of rest [s]. '
     'Torque: the inverse dynamics M(q) qdd + h(q, qd) of the reference (the torque that '
     'following it exactly needs) over sim.tau_max; demand worst = its largest ratio over the '
     'ticks until rest, joints and seeds (above 1 the reference is not torque-feasible: the '
@@ -294,7 +297,8 @@ def whole_run_table(agg: Dict[Key, dict], paths: Sequence[str],
     """One row per path, T_tot, method and plant that ran: the whole-run metrics."""
     head = ['path', 'T_tot [s]', 'method', 'plant', 'finished', 'e_max [m]', 'e_max worst [m]',
             'e_mean [m]', 'e_max (sigma < T_tot) [m]', 'chatter [%]', 'chatter worst [%]',
-            'jerk RMS [rad/s^3]', 'largest jump [rad/s^2]', 't_finish [s]', 'limit violations',
+            'jerk RMS [rad/s^3]', 'largest jump [rad/s^2]', 'swings [1/s]', 'swings worst [1/s]',
+            't_finish [s]', 'limit violations',
             'solver failures', 'torque demand worst [-]', 'over-torque ticks',
             'saturated-torque ticks']
     lines = [_row(head), _row(['---'] * len(head))]
@@ -313,6 +317,7 @@ def whole_run_table(agg: Dict[Key, dict], paths: Sequence[str],
                         fmt(a.get('e_max')), fmt(a.get('e_max_worst')), fmt(a.get('e_mean')),
                         fmt(a.get('e_max_paper')), fmt(pct[0], 'p'), fmt(pct[1], 'p'),
                         fmt(a.get('jerk_rms'), 'r'), fmt(a.get('qdd_jump_max'), 'r'),
+                        fmt(a.get('swing_rate'), 'r'), fmt(a.get('swing_rate_worst'), 'r'),
                         fmt(a.get('t_finish'), 'r'), str(a['limit_violations']),
                         str(a['solver_failures']), fmt(a.get('torque_demand_worst'), 'r'),
                         _count(a.get('torque_over_ticks')),
