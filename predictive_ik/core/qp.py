@@ -195,6 +195,8 @@ class DaqpBackend:
             self._settings['time_limit'] = settings.time_limit
         #: general rows in the last problem handed to DAQP (after the presolve)
         self.rows_used = nc - nb
+        #: solves retried with INFEASIBLE_SLACK after DAQP declared a problem infeasible
+        self.slack_retries = 0
 
     def solve(self, x_out: np.ndarray, update_a: bool = True) -> QPResult:
         """Solve the current values of data; the solution is written into x_out.
@@ -216,6 +218,18 @@ class DaqpBackend:
         _, Ag, bu, bl, sense, warm = self._views
         x, _, flag, info = self._daqp.solve(self._H, d.q, Ag, bu, bl, sense, **self._settings,
                                             **(warm if self._warm else self._cold))
+        for slack in INFEASIBLE_SLACK if flag not in self._OK else ():
+            # declared infeasible, feasible within DAQP's own tolerances (a joint held on a
+            # bound row, a few 1e-9 past it): again, cold, with the rows relaxed by slack
+            self.slack_retries += 1
+            bu[nb:n] += slack
+            bl[nb:n] -= slack
+            x, _, flag, info = self._daqp.solve(self._H, d.q, Ag, bu, bl, sense,
+                                                **self._settings, **self._cold)
+            bu[nb:n] -= slack
+            bl[nb:n] += slack
+            if flag in self._OK:
+                break
         self.rows_used = n - nb
         ok = flag in self._OK and accept_solution(x, info['lam'], x_out, self._lam)
         self._warm = ok
@@ -228,6 +242,14 @@ class DaqpBackend:
 #: DAQP's iteration cap and primal feasibility tolerance [SI of the rows].
 DAQP_ITER_LIMIT = 2000
 DAQP_PRIMAL_TOL = 1e-9
+#: Relaxations of the general rows [SI] for a problem DAQP declared infeasible, tried in turn.
+#: The bounds of (22)/(26) lie BOUND_MARGIN = 1e-6 inside the limits, so these keep the
+#: limits. Measured (the arch of path_set_holdout2.yaml at 3.8 s, seed 1, weighted): iiwa_2
+#: held on its position bound row slipped 3e-9 past it; DAQP then declared every tick
+#: infeasible, cold and with proximal iterations too, although HiGHS found the problem
+#: feasible, and the robot braked and stopped short of the path's end (74328 failed ticks).
+#: With 1e-8 the tick solved.
+INFEASIBLE_SLACK = (1e-8, 1e-7)
 #: A dynamic row whose bounds are this close is an equality (the lock rows of (20)).
 EQUALITY_GAP = 1e-12
 #: DAQP's constraint type of an equality.
