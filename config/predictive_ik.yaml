@@ -30,7 +30,7 @@ predictive_ik:
       task_dim: 3                 # m: 3 position, 6 pose
       secondary_task: elbow_height  # elbow_height | joint_range | minimum_norm | none
       viability_rho: 1.0          # |rho| = viability_rho * |Qdd| in (23)-(24)
-      smoothing: 1.0              # weight of the move-determining level w4 in (21) (core/formulation.py)
+      smoothing: 10.0             # weight of the move-determining level w4 in (21), = lambda_3 (motion_quality.md)
       preview: nominal            # x'(sigma0 + tau_i) as (19); 'scaled' (sigma0 + s tau_i) is an
                                   # experiment switch only (docs/method.md)
       stop_time: 0.3              # s ramps from its value to 0 in this time on a stop request [s]

@@ -45,12 +45,21 @@ def chatter(qdd: np.ndarray, qdd_max: float = 12.0) -> float:
     return float(np.mean(np.abs(np.diff(qdd, axis=0)).max(axis=1) > 0.5 * qdd_max))
 
 
-def plot(after: dict, before: dict, out: Path, title: str, joint_names) -> None:
+def swings_per_second(qdd: np.ndarray, qdd_max: float = 12.0, period: float = 1e-3) -> float:
+    """Swings between the bounds per second of the run (evaluation/metrics.py) [1/s]."""
+    from predictive_ik.evaluation.metrics import swing_count, SWING_WINDOW
+    bound = np.full(qdd.shape[1], qdd_max)
+    count = swing_count(qdd, -bound, bound, int(round(SWING_WINDOW / period)))
+    return count / (qdd.shape[0] * period)
+
+
+def plot(after: dict, before: dict, out: Path, title: str, joint_names,
+         labels=('before', 'after')) -> None:
     """Two rows (before, after) x two columns (formulations) of three joints' qdd."""
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
-    rows = [('before', before), ('after', after)] if before else [('after', after)]
+    rows = [(labels[0], before), (labels[1], after)] if before else [(labels[1], after)]
     fig, axes = plt.subplots(len(rows), 2, figsize=(11, 3.2 * len(rows)), sharey=True,
                              squeeze=False)
     for r, (label, runs) in enumerate(rows):
@@ -59,8 +68,8 @@ def plot(after: dict, before: dict, out: Path, title: str, joint_names) -> None:
             t = 1e-3 * np.arange(1, qdd.shape[0] + 1)
             for name in JOINTS:
                 ax.plot(t, qdd[:, joint_names.index(name)], lw=0.7, label=name)
-            ax.set_title(f'{form}, {label}: chatter {100 * chatter(qdd):.1f} % of ticks',
-                         fontsize=9)
+            ax.set_title(f'{form}, {label}: chatter {100 * chatter(qdd):.1f} % of ticks, '
+                         f'{swings_per_second(qdd):.1f} swings/s', fontsize=9)
             ax.axhline(12.0, color='b', ls='--', lw=0.6)
             ax.axhline(-12.0, color='b', ls='--', lw=0.6)
             ax.set_xlabel('t [s]')
@@ -81,19 +90,22 @@ def main(argv=None) -> int:
     p.add_argument('--npz', default=None, help='the after runs, saved by --save-npz')
     p.add_argument('--before', default=None, help='the before runs, saved by --save-npz')
     p.add_argument('--out', default=None, help='PNG to write')
+    p.add_argument('--labels', nargs=2, default=('before', 'after'),
+                   help='names of the two rows (before, after)')
     args = p.parse_args(argv)
     if args.save_npz:
         runs = run(args.path, args.ttot, args.config)
         np.savez(args.save_npz, **runs)
         for form, qdd in runs.items():
-            print(f'{form}: {qdd.shape[0]} ticks, chatter {100 * chatter(qdd):.2f} %')
+            print(f'{form}: {qdd.shape[0]} ticks, chatter {100 * chatter(qdd):.2f} %, '
+                  f'{swings_per_second(qdd):.1f} swings/s')
     if args.out:
         after = dict(np.load(args.npz)) if args.npz else run(args.path, args.ttot, args.config)
         before = dict(np.load(args.before)) if args.before else None
         names = ['planar_1', 'planar_2'] + [f'iiwa_{i}' for i in range(1, 8)]
         plot(after, before, Path(args.out),
              f'{args.path}, T_tot {args.ttot:g} s, ideal plant, shipped configuration',
-             names)
+             names, tuple(args.labels))
         print(f'wrote {args.out}')
     return 0
 

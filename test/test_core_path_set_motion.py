@@ -2,7 +2,8 @@
 
 A fast and a slow case of shapes the method was not tuned on, both formulations, ideal plant,
 from rest until rest. Chatter is the share of ticks on which some joint's applied
-acceleration jumps by more than half its range in one tick (evaluation/metrics.py).
+acceleration jumps by more than half its range in one tick; a swing is a joint's applied
+acceleration going from one bound to the other and back within 50 ms (evaluation/metrics.py).
 """
 import numpy as np
 import pytest
@@ -11,6 +12,7 @@ from predictive_ik import load_config
 from predictive_ik.config import config_file
 from predictive_ik.core import make_controller, run_closed_loop
 from predictive_ik.evaluation.experiment import load_eval_path_file
+from predictive_ik.evaluation.metrics import swing_count, SWING_WINDOW
 from predictive_ik.paths import distance_to_path, Trajectory
 from predictive_ik.robot.kinematics import default_kinematics
 from predictive_ik.robot.static_ik import static_ik
@@ -25,11 +27,17 @@ def kin():
 
 
 @pytest.mark.parametrize('formulation', ['weighted', 'hierarchical'])
-@pytest.mark.parametrize('name, t_tot, e_bound', [
-    ('figure8', 1.0, 3e-3),      # fast: the local method scales to s 0.67 and leaves by 5 cm
-    ('spline1', 4.0, 1e-3),      # slow: s ~ 1
+@pytest.mark.parametrize('name, t_tot, e_bound, s_min', [
+    ('figure8', 1.0, 3e-3, 0.5),   # fast: the local method scales to s 0.67 and leaves by 5 cm
+    ('spline1', 4.0, 1e-3, 0.995),  # slow: s ~ 1
 ])
-def test_path_set_case_finishes_without_chatter(kin, name, t_tot, e_bound, formulation):
+def test_path_set_case_finishes_without_chatter(kin, name, t_tot, e_bound, s_min, formulation):
+    """Finish, limits, chatter <= 0.5 %, swings <= 5 a second, e_max, s_mean.
+
+    Measured on the figure-eight at 1 s: 2.0 / 2.9 swings a second (weighted / hierarchical);
+    15 a second weighted before w4 weighed as the secondary task and left the task's
+    velocity free (docs/motion_quality.md). The slow case: s_mean 0.998 / 0.999.
+    """
     cfg = CFG.with_ik(formulation=formulation)
     path = PATHS[name].path
     ctl = make_controller(kin, cfg.robot, cfg.ik, cfg.solver)
@@ -40,7 +48,11 @@ def test_path_set_case_finishes_without_chatter(kin, name, t_tot, e_bound, formu
     assert np.all(np.abs(log.qd) <= cfg.robot.qd_max + 1e-6)
     jumps = np.abs(np.diff(log.qdd, axis=0)).max(axis=1)
     assert np.mean(jumps > 0.5 * cfg.robot.qdd_max.max()) <= 0.005
+    swings = swing_count(log.qdd, -cfg.robot.qdd_max, cfg.robot.qdd_max,
+                         int(round(SWING_WINDOW / ctl.T)))
+    assert swings / (log.t.size * ctl.T) <= 5.0
     assert distance_to_path(path, log.tcp).max() <= e_bound
+    assert np.mean(log.s[log.sigma < t_tot]) >= s_min
 
 
 @pytest.mark.parametrize('formulation', ['weighted', 'hierarchical'])
@@ -124,3 +136,20 @@ def test_hierarchical_elbow_leaves_the_joints_room_to_turn():
     assert m['finished'] and m['limit_violations'] == 0 and m['solver_failures'] == 0
     assert m['e_max'] <= 1e-4, m['e_max']
     assert m['z_elb_mean'] >= 1.35, m['z_elb_mean']
+
+
+def test_a_joint_held_on_its_position_bound_does_not_stop_the_path(kin):
+    """The arch at 3.8 s, seed 1, weighted: iiwa_2 slips 3e-9 rad past its position bound row.
+
+    The elbow task holds iiwa_2 on that row (path_set_holdout2.yaml). DAQP then declared every
+    tick infeasible (HiGHS: feasible), the robot braked on 74328 ticks and never reached the
+    path's end; the back end now retries such a tick with its rows relaxed by 1e-8
+    (qp.INFEASIBLE_SLACK), well inside BOUND_MARGIN = 1e-6.
+    """
+    from predictive_ik.evaluation.experiment import run, RunSpec
+    res = run(RunSpec('arch', 3.8, 'shipped', 1, path_file=config_file('path_set_holdout2.yaml'),
+                      formulation='weighted'))
+    m = res.metrics
+    assert m['finished'] and m['solver_failures'] == 0 and m['limit_violations'] == 0
+    q = np.asarray(res.log['q'])
+    assert np.min(q[:, 3] + CFG.robot.q_max[3]) <= 2e-6     # iiwa_2 on its lower bound

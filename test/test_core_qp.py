@@ -8,7 +8,7 @@ from predictive_ik import load_config
 from predictive_ik.core.certificate import kkt_certificate
 from predictive_ik.core.formulation import BOUND_MARGIN, NULL_SPACE_ELBOW_MOVE, PredictiveQP
 from predictive_ik.core.horizon import make_horizon, parabolic_instants, transition
-from predictive_ik.core.kernels import brake_share, task_null_move
+from predictive_ik.core.kernels import brake_share, task_null_move, task_velocity
 from predictive_ik.core.limits import JointLimits
 from predictive_ik.core.qp import DaqpBackend, OsqpBackend
 
@@ -277,9 +277,13 @@ def test_first_move_ramp_bound_against_brute_force():
             assert abs(grid[ok].min() - bot[j]) <= 2 * step, (order, j)
 
 
-@pytest.mark.parametrize('damps_elbow', [True, False])
-def test_w4_velocity_rows_damp_the_velocity_beyond_the_elbow_request(damps_elbow):
-    """w4's velocity rows are sqrt(share) (qd(tau_i) - qd_e,i), against brute force.
+@pytest.mark.parametrize('damps_elbow, frees_task', [(True, False), (False, False),
+                                                     (False, True), (True, True)])
+def test_w4_velocity_rows_damp_the_velocity_beyond_the_elbow_request(damps_elbow, frees_task):
+    """w4's velocity rows are sqrt(share) (qd(tau_i) - qd_e,i - qd_t,i), against brute force.
+
+    qd_t,i = J_i^+ (s_i v_i + K e_c), the task's least-norm velocity at the last plan's s_i
+    (FREE_TASK_VELOCITY), or 0.
 
     qd_e,i = a_i N Je_i^T rate_i / (Je_i N Je_i^T), N = I - J_i^+ J_i: the least-norm move
     that meets the elbow request with the task held (NULL_SPACE_ELBOW_MOVE), scaled into the
@@ -291,7 +295,8 @@ def test_w4_velocity_rows_damp_the_velocity_beyond_the_elbow_request(damps_elbow
     assert NULL_SPACE_ELBOW_MOVE
     rng = np.random.default_rng(11)
     h = make_horizon(2, parabolic_instants(3, 0.1, T))
-    qp = PredictiveQP(h, LIMITS, 3, 'elbow_height', damps_elbow=damps_elbow)
+    qp = PredictiveQP(h, LIMITS, 3, 'elbow_height', damps_elbow=damps_elbow,
+                      frees_task=frees_task)
     z, J, v, ec, Je, rate = tick_data(rng, qp)
     Je[0] *= 1e-3
     s_plan = np.array([1.0, 0.8, 0.5])
@@ -321,9 +326,12 @@ def test_w4_velocity_rows_damp_the_velocity_beyond_the_elbow_request(damps_elbow
         assert abs(share[i] - (grid[ok].max() if ok[0] else 0.0)) <= 1e-4
     assert share.min() < 1.0                            # the brake cap acts somewhere
     qd_e *= share[:, None] * (not damps_elbow)
+    qd_t = np.einsum('ijk,ik->ij', pinv, v * s_plan[:, None] + ec[None]) * frees_task
+    np.testing.assert_allclose(np.einsum('iaj,ij->ia', J, qd_t),
+                               (v * s_plan[:, None] + ec[None]) * frees_task, atol=1e-9)
     rows = slice(qp._vel_row0, qp._vel_row0 + qp.p * N)
     np.testing.assert_allclose((qp.R[rows] @ x - qp.b[rows]).reshape(qp.p, N),
-                               qp._sqrt_vel * (qd - qd_e), atol=1e-10)
+                               qp._sqrt_vel * (qd - qd_e - qd_t), atol=1e-10)
     # the elbow level asks what the capped move meets (the paper's request without w4's move)
     asked = rate if damps_elbow else np.einsum('ij,ij->i', Je, qd_e)
     elbow = qp.level_rows['secondary']
@@ -350,6 +358,21 @@ def test_task_null_move_against_the_pseudo_inverse(m):
     assert not task_null_move(Ji, vi, 1.0, got, task, work)
     np.testing.assert_array_equal(got, w)
     assert not task.any()
+
+
+@pytest.mark.parametrize('m', [3, 6])
+def test_task_velocity_against_the_pseudo_inverse(m):
+    """J^+ t for random J (m x 9); a rank-deficient J gives 0 and False."""
+    rng = np.random.default_rng(10 + m)
+    G, out = np.zeros(m * m), np.zeros(N)
+    for _ in range(50):
+        Ji, t = rng.normal(size=(m, N)), rng.normal(size=m)
+        want = np.linalg.pinv(Ji) @ t
+        assert task_velocity(Ji, t.copy(), G, out)
+        np.testing.assert_allclose(out, want, atol=1e-10)
+    Ji[-1] = Ji[0]
+    assert not task_velocity(Ji, t.copy(), G, out)
+    assert not out.any()
 
 
 def test_brake_share_is_the_largest_feasible_fraction():

@@ -63,6 +63,15 @@ BRAKING_CORRECTION = True
 #: against the local method's 1.332, docs/motion_quality.md). After the path the request is 0,
 #: and w4 stops self-motion as before.
 FREE_ELBOW_MOVE = True
+#: w4 leaves the task's own least-norm velocity free too: it damps qd(tau_i) - qd_e(tau_i)
+#: - J^+ (s_i x'(sigma_i) + K e_c) at the last plan's s_i (kernels.fill_residuals), the self-
+#: motion and the change of the plan's s, not the path's motion. Damped whole, w4 pulled s
+#: below 1 on slow paths once its weight rose (s_mean 0.991-0.998 at ik.smoothing 10, 0.998-1
+#: with it); at the weight 1 of before, the scaling level took every joint velocity, and the
+#: applied acceleration swung from one bound to the other and back within 50 ms 5.7 times a
+#: second on the path set's weighted runs (docs/motion_quality.md, *Swings between the
+#: bounds*). r = 2 only.
+FREE_TASK_VELOCITY = True
 #: (20): the secondary level weighs w4 as (21) does, w3 + (smoothing / lambda_3) w4 (0.1 with
 #: the shipped weights), not w3 + 1e-5 w4. Alone on its level the elbow task took every joint
 #: velocity the level above left it, so the joints holding the TCP ran at their limits on slow
@@ -135,6 +144,12 @@ class PredictiveIK:
     brakes_correction = True
     #: w4 leaves the elbow's move undamped (FREE_ELBOW_MOVE); the local method damps it all
     frees_elbow = True
+    #: w4 leaves the task's least-norm velocity undamped (FREE_TASK_VELOCITY); the local
+    #: method damps it
+    frees_task = True
+    #: w4's weight in (21) and, over lambda_3, its share in (20)'s secondary level: None is
+    #: ik.smoothing; the local method keeps 1, the weight it has been measured with
+    smoothing = None
     #: (20)'s secondary level weighs w4 as (21) (WEIGHTED_SECONDARY_LEVEL); the local method
     #: keeps the strict level of the paper's baseline
     weighs_secondary = True
@@ -172,9 +187,11 @@ class PredictiveIK:
                                clik_scaled=ik.clik_scaled, move_rate=move_rate,
                                move_unit=move_unit,
                                damps_elbow=not (FREE_ELBOW_MOVE and self.frees_elbow),
+                               frees_task=FREE_TASK_VELOCITY and self.frees_task,
                                torque_rows=self._torque)
         self._move_scale = 1.0 / move_unit
         p, n, r = self.horizon.p, self.n, ik.order
+        smoothing = ik.smoothing if self.smoothing is None else self.smoothing
         if getattr(kin, 'max_batch', p + 1) < p + 1:
             raise InputError(f'kinematics max_batch must be >= {p + 1}, got {kin.max_batch}')
         if self.hierarchical:
@@ -184,13 +201,13 @@ class PredictiveIK:
             if hasattr(first, 'regularisation'):     # the task level's Hessian is singular
                 first.regularisation = LEVEL_REGULARISATION
             weighs = WEIGHTED_SECONDARY_LEVEL and self.weighs_secondary and r == 2
-            share = ik.smoothing / ik.weights[2] if weighs else None
+            share = smoothing / ik.weights[2] if weighs else None
             self.hierarchy = NullSpaceHierarchy(self.qp, self.levels, first,
                                                 secondary_share=share)
         else:
             lam1, lam2, lam3 = ik.weights
             self.weights = {'task': lam1, 'scaling': lam2, 'secondary': lam3,
-                            'smoothing': ik.smoothing}
+                            'smoothing': smoothing}
             self.qp.set_weights(self.weights)
             self.backend = make_backend(self.qp.data, solver)
         self.integrator = Integrator(r, self.T)

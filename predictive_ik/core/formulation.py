@@ -94,12 +94,14 @@ class PredictiveQP:
             period [rad/s^2]: the moves' Hessian entries then come near those of s (see
             MOVE_UNIT in core/controller.py).
         damps_elbow: w4 damps all of qd(tau) (True) or leaves the elbow's own move free.
+        frees_task: w4 leaves the task's least-norm velocity at the plan's s free (r = 2).
         torque_rows: p n rows bound each move's torque (``set_torque``); r = 2, p = c only.
     """
 
     def __init__(self, horizon: Horizon, limits: JointLimits, task_dim: int, secondary: str,
                  clik_scaled: bool = False, move_rate: bool = False, move_unit: float = 1.0,
-                 damps_elbow: bool = True, torque_rows: bool = False):
+                 damps_elbow: bool = True, frees_task: bool = False,
+                 torque_rows: bool = False):
         h = horizon
         n, r, p, c, m = limits.n, h.order, h.p, h.c, task_dim
         if torque_rows and (r != 2 or p != c):
@@ -115,6 +117,8 @@ class PredictiveQP:
         #: w4's velocity part is ||qd(tau)||^2 (True), or ||qd(tau) - qd_e(tau)||^2 with qd_e
         #: the least-norm joint velocity of the elbow level's request (kernels.fill_residuals)
         self.damps_elbow = damps_elbow
+        #: w4 leaves J^+ (s_i x' + K e_c) free too (FREE_TASK_VELOCITY)
+        self.frees_task = bool(frees_task) and r == 2
         self._qd_max = np.ascontiguousarray(limits.upper[1])
         self._vel_share = JERK_VELOCITY_SHARE if r == 3 else VELOCITY_SHARE
         eye = np.eye(n)
@@ -254,7 +258,7 @@ class PredictiveQP:
         self._neg_qd_free = np.zeros((p, n))     # kernel work: qd_free
         # kernel work: N Je^T, the task's velocity, the elbow's requests, the Gram matrix and
         # two right-hand sides
-        self._elbow_work = np.zeros(2 * n + p + m * (m + 2))
+        self._elbow_work = np.zeros(3 * n + p + m * (2 * m + 3))
         self._ones_p = np.ones(p)
         #: the speed each joint can shed within the horizon, min(Qd, Qdd tau_p) [rad/s]: the
         #: cap of the task's velocity plus the elbow's move (kernels.brake_share)
@@ -369,7 +373,7 @@ class PredictiveQP:
                                self.level_rows['secondary'].start if elbow else -1,
                                self._vel_row0, self._sqrt_vel, self.nu, self._neg_qd_free,
                                self.damps_elbow, self._qd_max, self._null_elbow,
-                               s_plan, self._qd_brake, self._elbow_work)
+                               s_plan, self._qd_brake, self.frees_task, self._elbow_work)
         if self.secondary == 'joint_range':
             np.matmul(self.Ls[0], z0.T, out=self._free[0])
             np.subtract(self._mid, self._free[0], out=self._b3v)

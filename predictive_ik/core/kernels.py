@@ -42,7 +42,7 @@ def predict_configurations(Ls0, z, half_F0, plan, plan_prev, Q):
 @njit(**JIT)
 def fill_residuals(R, b, F1s, L1s, z, J, v, ec, clik_scaled, Je_z, elbow_rate, elbow_row0,
                    vel_row0, sqrt_vel, nu, qd_free, damp_elbow, qd_max, null_elbow, s_plan,
-                   qd_brake, work):
+                   qd_brake, free_task, work):
     """Write the tick's values of w1 (18)-(19), the elbow level w3 and w4's velocity targets.
 
     With qd_free[i] = L1s[i] z' (the free velocity at tau_i) and the moves u (c n) in x:
@@ -54,7 +54,11 @@ def fill_residuals(R, b, F1s, L1s, z, J, v, ec, clik_scaled, Je_z, elbow_rate, e
         w3 rows (elbow_row0 >= 0): R = F1s[i, c] Je_z[i] over u_c,
                          b = -Je_z[i] qd_free[i] + elbow_rate[i] (with null_elbow, what the
                          capped move below meets, Je_z[i] qd_e[i])
-        w4 rows vel_row0 + i n + j (r >= 2): b = sqrt_vel (qd_e[i, j] - qd_free[i, j]), with
+        w4 rows vel_row0 + i n + j (r >= 2): b = sqrt_vel (qd_e[i, j] + qd_t[i, j]
+                         - qd_free[i, j]); qd_t[i] = J[i]^+ (s_plan[i] v[i] + K e_c) is the
+                         task's least-norm velocity at the last plan's s_i (free_task; else
+                         0; the correction scaled with it if clik_scaled), so that w4 does
+                         not pull s below what the plan holds; and
                          qd_e[i] the least-norm velocity of the elbow's request (elbow level,
                          damp_elbow False), else 0: Je_z[i] rate / |Je_z[i]|^2, or with
                          null_elbow N Je_z[i] rate / (Je_z N Je_z), N = I - J^+ J (the task
@@ -74,7 +78,8 @@ def fill_residuals(R, b, F1s, L1s, z, J, v, ec, clik_scaled, Je_z, elbow_rate, e
         damp_elbow: w4 damps the elbow's move too (qd_e = 0); qd_max: (n,) velocity bounds.
         null_elbow: the elbow's move with the task held, capped (NULL_SPACE_ELBOW_MOVE).
         s_plan: (p,) the last plan's s_i; qd_brake: (n,) min(Qd, Qdd tau_p) [rad/s].
-        work: 2 n + p + m (m + 2) values.
+        free_task: w4 leaves the task's least-norm velocity qd_t free (FREE_TASK_VELOCITY).
+        work: 3 n + p + m (2 m + 3) values.
     """
     p, c = F1s.shape
     m, n = J.shape[1], J.shape[2]
@@ -103,16 +108,30 @@ def fill_residuals(R, b, F1s, L1s, z, J, v, ec, clik_scaled, Je_z, elbow_rate, e
                 R[row, nu + i] = -v[i, a]
                 b[row] = ec[ie, a] - acc
     nw, task_qd, rate = work[:n], work[n:2 * n], work[2 * n:2 * n + p]
+    tn_work = work[2 * n + p:2 * n + p + m * (m + 2)]
+    free_qd = work[2 * n + p + m * (m + 2):3 * n + p + m * (m + 2)]
+    G = work[3 * n + p + m * (m + 2):3 * n + p + m * (2 * m + 2)]
+    t = work[3 * n + p + m * (2 * m + 2):3 * n + p + m * (2 * m + 3)]
     for i in range(p):
         rate[i] = elbow_rate[i]
     if r >= 2:
         for i in range(p):
             gain = 0.0
             for j in range(n):
+                free_qd[j] = 0.0
+            if free_task:
+                ie = i if ec.shape[0] > 1 else 0
+                for a in range(m):
+                    if clik_scaled:
+                        t[a] = s_plan[i] * (v[i, a] + ec[ie, a])
+                    else:
+                        t[a] = s_plan[i] * v[i, a] + ec[ie, a]
+                task_velocity(J[i], t, G, free_qd)
+            for j in range(n):
                 nw[j] = Je_z[i, j]
             if elbow_row0 >= 0 and not damp_elbow:
                 capped = null_elbow and task_null_move(J[i], v[i], s_plan[i], nw, task_qd,
-                                                       work[2 * n + p:])
+                                                       tn_work)
                 nrm2 = 0.0
                 for j in range(n):
                     nrm2 += Je_z[i, j] * nw[j]
@@ -127,7 +146,8 @@ def fill_residuals(R, b, F1s, L1s, z, J, v, ec, clik_scaled, Je_z, elbow_rate, e
                         gain *= brake_share(task_qd, nw, gain, qd_brake)
                         rate[i] = gain * nrm2       # the request the capped move meets
             for j in range(n):
-                b[vel_row0 + i * n + j] = sqrt_vel * (gain * nw[j] - qd_free[i, j])
+                b[vel_row0 + i * n + j] = sqrt_vel * (gain * nw[j] + free_qd[j]
+                                                      - qd_free[i, j])
     if elbow_row0 >= 0:
         for i in range(p):
             row = elbow_row0 + i
@@ -153,28 +173,14 @@ def task_null_move(Ji, vi, si, w, task_qd, work):
     G = work[:m * m]
     y = work[m * m:m * m + m]
     t = work[m * m + m:m * m + 2 * m]
+    if not gram_cholesky(Ji, G):
+        return False
     for a in range(m):
         acc = 0.0
         for j in range(n):
             acc += Ji[a, j] * w[j]
         y[a] = acc
         t[a] = vi[a] * si
-        for c in range(a + 1):
-            acc = 0.0
-            for j in range(n):
-                acc += Ji[a, j] * Ji[c, j]
-            G[a * m + c] = acc
-    for a in range(m):                       # G = L L^T, L in the lower triangle of G
-        for c in range(a + 1):
-            acc = G[a * m + c]
-            for k in range(c):
-                acc -= G[a * m + k] * G[c * m + k]
-            if a == c:
-                if acc <= 1e-12:
-                    return False
-                G[a * m + a] = np.sqrt(acc)
-            else:
-                G[a * m + c] = acc / G[c * m + c]
     gram_solve(G, m, y)
     gram_solve(G, m, t)
     for j in range(n):
@@ -185,6 +191,53 @@ def task_null_move(Ji, vi, si, w, task_qd, work):
             acc_t += Ji[a, j] * t[a]
         w[j] -= acc
         task_qd[j] = acc_t
+    return True
+
+
+@njit(**JIT)
+def gram_cholesky(Ji, G):
+    """Write L, Ji Ji^T = L L^T, into the lower triangle of G (m x m, row-major).
+
+    Returns False when Ji has rank below m (a pivot <= 1e-12).
+    """
+    m, n = Ji.shape
+    for a in range(m):
+        for c in range(a + 1):
+            acc = 0.0
+            for j in range(n):
+                acc += Ji[a, j] * Ji[c, j]
+            G[a * m + c] = acc
+    for a in range(m):
+        for c in range(a + 1):
+            acc = G[a * m + c]
+            for k in range(c):
+                acc -= G[a * m + k] * G[c * m + k]
+            if a == c:
+                if acc <= 1e-12:
+                    return False
+                G[a * m + a] = np.sqrt(acc)
+            else:
+                G[a * m + c] = acc / G[c * m + c]
+    return True
+
+
+@njit(**JIT)
+def task_velocity(Ji, t, G, out):
+    """Set out to Ji^+ t = Ji^T (Ji Ji^T)^-1 t, the task velocity t's least-norm move.
+
+    t (m,) is overwritten; G is m x m work. Returns False, out = 0, when Ji has rank below m.
+    """
+    m, n = Ji.shape
+    if not gram_cholesky(Ji, G):
+        for j in range(n):
+            out[j] = 0.0
+        return False
+    gram_solve(G, m, t)
+    for j in range(n):
+        acc = 0.0
+        for a in range(m):
+            acc += Ji[a, j] * t[a]
+        out[j] = acc
     return True
 
 

@@ -15,8 +15,11 @@ class LocalIK(PredictiveIK):
     bounds_move_rate = False
     #: nor the braking curve of the CLIK term: K e_c as (19)
     brakes_correction = False
-    #: and w4 damps every joint velocity, the elbow's move included
+    #: and w4 damps every joint velocity, the elbow's move and the task's included
     frees_elbow = False
+    frees_task = False
+    #: and w4 keeps the weight 1 of (21) it has been measured with, whatever ik.smoothing
+    smoothing = 1.0
     #: and (20)'s secondary level is strict, w3 + 1e-5 w4 (LEVEL_PROXIMAL)
     weighs_secondary = False
     #: and bounds no torque (ik.torque_limits)
