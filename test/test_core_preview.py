@@ -38,7 +38,9 @@ def _preview_gaps(path, t_tot, order):
 
 
 @pytest.mark.parametrize('name, t_tot, order, worst, mean', [
-    ('spline1', 4.0, 2, 5e-4, 1e-4),     # s = 1: (19) is where the plan arrives
+    ('spline1', 4.0, 2, 2.5e-3, 3e-4),   # s ~ 1: (19) is where the plan arrives (measured
+    #                                      1.7e-3 / 1.9e-4 s; 1.2e-4 s at most before w4 damped
+    #                                      the change of the plan's s, stop 25)
     ('X1', 2.0, 3, 2e-2, 6e-3),          # the scaled preview of r = 3
 ])
 def test_preview_is_where_the_plan_arrives(name, t_tot, order, worst, mean):

@@ -32,13 +32,14 @@ def _run(kin, formulation, torque, t_tot=2.0):
 def test_every_applied_move_is_torque_feasible(kin, formulation):
     """With the torque rows the applied moves are torque-feasible, and the path is kept.
 
-    X1 at 2 s asks planar_1 for 1.19 / 1.09 times its 800 N m without the rows (measured,
-    weighted / hierarchical; e_max 6.1e-5 / 4.2e-5 m, with the rows 5.8e-5 / 4.2e-5 m). With
-    them, M(q_k-1) u_k + h(q_k-1, qd_k-1) is within tau_max on every tick (the state of the row
+    X1 at 2 s asks planar_1 for 1.06 / 1.04 times its 800 N m without the rows (measured,
+    weighted / hierarchical; e_max 7.0e-5 / 4.3e-5 m, with the rows 7.0e-5 / 4.4e-5 m; 1.19 /
+    1.09 times before w4 weighed as the secondary task, stop 25). With them,
+    M(q_k-1) u_k + h(q_k-1, qd_k-1) is within tau_max on every tick (the state of the row
     before is the one the move starts from).
     """
     _, log0, ratio0, _ = _run(kin, formulation, False)
-    assert np.abs(ratio0).max() > 1.05                  # the case does ask for more
+    assert np.abs(ratio0).max() > 1.02                  # the case does ask for more
     ctl, log, ratio, e = _run(kin, formulation, True)
     assert np.abs(ratio).max() <= 1.0 + LIMIT_TOL, np.abs(ratio).max()
     assert log.sigma[-1] >= 2.0 and ctl.stats.failures == 0

@@ -72,14 +72,19 @@ FREE_ELBOW_MOVE = True
 #: second on the path set's weighted runs (docs/motion_quality.md, *Swings between the
 #: bounds*). r = 2 only.
 FREE_TASK_VELOCITY = True
-#: (20): the secondary level weighs w4 as (21) does, w3 + (smoothing / lambda_3) w4 (0.1 with
-#: the shipped weights), not w3 + 1e-5 w4. Alone on its level the elbow task took every joint
-#: velocity the level above left it, so the joints holding the TCP ran at their limits on slow
-#: paths and a turn found nothing left to turn with (spline2 at 4 s: 1.4-1.6e-3 m, 2e-6 to
-#: 1e-5 m with the share; path set e_max x0.42, RMS jerk x0.43, elbow 0.035 m lower, as the
-#: weighted form's; docs/motion_quality.md). The local method keeps the strict level, and so
-#: does r = 3 (LEVEL_PROXIMAL_JERK): there the share let a self-motion ring after X1 at 2 s,
-#: |qd| back above 1e-4 rad/s after the first rest, 1.5 s longer to settle.
+#: r = 3: w4's weight in (21) is ik.smoothing times this. Its jerk integral and velocity share
+#: (formulation.JERK_VELOCITY_SHARE) were balanced at weight 1, and at 10 the weighted form
+#: did not come to rest after X1 at 2 s nor after the figure-eight at 1 s (test_core_jerk).
+JERK_SMOOTHING_SCALE = 0.1
+#: (20): the secondary level weighs w4 as (21) does, w3 + (smoothing / lambda_3) w4 (1 with
+#: the shipped weights; 0.1 before stop 25), not w3 + 1e-5 w4. Alone on its level the elbow
+#: task took every joint velocity the level above left it, so the joints holding the TCP ran
+#: at their limits on slow paths and a turn found nothing left to turn with (spline2 at 4 s:
+#: 1.4-1.6e-3 m, 2e-6 to 1e-5 m with the share; path set e_max x0.42, RMS jerk x0.43, elbow
+#: 0.035 m lower, as the weighted form's; docs/motion_quality.md). The local method keeps the
+#: strict level, and so does r = 3 (LEVEL_PROXIMAL_JERK): there the share let a self-motion
+#: ring after X1 at 2 s, |qd| back above 1e-4 rad/s after the first rest, 1.5 s longer to
+#: settle.
 WEIGHTED_SECONDARY_LEVEL = True
 #: r = 3: the QP's moves in the units of the acceleration step of one period, x = T u
 #: [rad/s^2] (PredictiveQP's move_unit), the same problem. In jerk units the moves' Hessian
@@ -191,7 +196,10 @@ class PredictiveIK:
                                torque_rows=self._torque)
         self._move_scale = 1.0 / move_unit
         p, n, r = self.horizon.p, self.n, ik.order
-        smoothing = ik.smoothing if self.smoothing is None else self.smoothing
+        if self.smoothing is not None:
+            smoothing = self.smoothing
+        else:
+            smoothing = ik.smoothing * (JERK_SMOOTHING_SCALE if r == 3 else 1.0)
         if getattr(kin, 'max_batch', p + 1) < p + 1:
             raise InputError(f'kinematics max_batch must be >= {p + 1}, got {kin.max_batch}')
         if self.hierarchical:
