@@ -252,3 +252,20 @@ def test_osqp_first_level_runs(kin, q_x1):
     log = run_closed_loop(ctl, Trajectory(path_x1(), 4.0), q_x1, t_max=0.3)
     assert np.all(np.isfinite(log.q))
     assert np.all(np.abs(log.qdd) <= CFG.robot.qdd_max + 1e-6)
+
+
+def test_later_levels_weigh_w4_as_the_weighted_form_does(kin):
+    """Predictive, r = 2: w2 + (smoothing / lambda_2) w4 and w3 + (smoothing / lambda_3) w4.
+
+    The local method keeps the strict levels: 1e-5 |z|^2 on the scaling level, 1e-5 w4 on the
+    secondary one (LEVEL_PROXIMAL).
+    """
+    lam = CFG.ik.weights
+    ctl = make_controller(kin, CFG.robot, CFG.ik, CFG.solver)
+    plan = dict(zip(LEVELS, ctl.hierarchy._plan_f))
+    assert tuple(plan['scaling']) == (1e-5, CFG.ik.smoothing / lam[1]) == (1e-5, 0.01)
+    assert tuple(plan['secondary']) == (0.0, CFG.ik.smoothing / lam[2]) == (0.0, 1.0)
+    local_cfg = CFG.with_ik(method='local')
+    local = make_controller(kin, local_cfg.robot, local_cfg.ik, local_cfg.solver)
+    plan = dict(zip(LEVELS, local.hierarchy._plan_f))
+    assert tuple(plan['scaling']) == (1e-5, 0.0) and tuple(plan['secondary']) == (0.0, 1e-5)

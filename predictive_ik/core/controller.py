@@ -86,6 +86,14 @@ JERK_SMOOTHING_SCALE = 0.1
 #: ring after X1 at 2 s, |qd| back above 1e-4 rad/s after the first rest, 1.5 s longer to
 #: settle.
 WEIGHTED_SECONDARY_LEVEL = True
+#: (20): the scaling level weighs w4 as (21) does too, w2 + (smoothing / lambda_2) w4 (0.01
+#: with the shipped weights), not w2 + 1e-5 |z|^2 alone. w4 leaves the task's velocity at the
+#: planned s free, so it damps the self-motion and the change of the plan's s, as in (21).
+#: Alone on its level the scaling term took every joint velocity, and the applied acceleration
+#: swung from one bound to the other and back 2.1 times a second on the path set (eight fast
+#: cases: 10-61 % fewer swings with it; docs/motion_quality.md, *Swings between the bounds*).
+#: r = 2; the local method keeps the paper's strict levels.
+WEIGHTED_SCALING_LEVEL = True
 #: r = 3: the QP's moves in the units of the acceleration step of one period, x = T u
 #: [rad/s^2] (PredictiveQP's move_unit), the same problem. In jerk units the moves' Hessian
 #: entries were 1e-4 to 10 against 1e7 for s, and DAQP stopped at its iteration limit on 21
@@ -210,8 +218,9 @@ class PredictiveIK:
                 first.regularisation = LEVEL_REGULARISATION
             weighs = WEIGHTED_SECONDARY_LEVEL and self.weighs_secondary and r == 2
             share = smoothing / ik.weights[2] if weighs else None
+            scaling = smoothing / ik.weights[1] if (weighs and WEIGHTED_SCALING_LEVEL) else None
             self.hierarchy = NullSpaceHierarchy(self.qp, self.levels, first,
-                                                secondary_share=share)
+                                                secondary_share=share, scaling_share=scaling)
         else:
             lam1, lam2, lam3 = ik.weights
             self.weights = {'task': lam1, 'scaling': lam2, 'secondary': lam3,

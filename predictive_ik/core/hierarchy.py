@@ -87,9 +87,10 @@ class NullSpaceHierarchy:
         first: the back end of level 1 (its cost written by task_cost).
         secondary_share: eps of the secondary level, w3 + eps w4, at least LEVEL_PROXIMAL's
             (None: that one).
+        scaling_share: eps of the scaling level, w2 + eps w4 (None: LEVEL_PROXIMAL's).
     """
 
-    def __init__(self, qp, levels, first, secondary_share=None):
+    def __init__(self, qp, levels, first, secondary_share=None, scaling_share=None):
         import daqp
         self._daqp = daqp
         self.qp, self.levels, self.first = qp, tuple(levels), first
@@ -161,6 +162,8 @@ class NullSpaceHierarchy:
                 ident, eps = proximal[self.levels[k]]
                 if self.levels[k] == 'secondary' and secondary_share is not None:
                     eps = max(float(secondary_share), eps)   # still definite at 0
+                if self.levels[k] == 'scaling' and scaling_share is not None:
+                    eps = max(float(scaling_share), eps)
                 self._plan_f[k] = (ident, eps)
             self._capped_level[k] = self.levels[k] == 'scaling'
         #: [off, dim of the basis rows of NT, -, m, RN kept, capped] (run_levels)
