@@ -256,9 +256,9 @@ class PredictiveQP:
         self._hi_d = limits.upper[:r][:, None, :] - margin
         self._cost_cache = {}      # hierarchical levels: (row weights, constant part of P)
         self._neg_qd_free = np.zeros((p, n))     # kernel work: qd_free
-        # kernel work: N Je^T, the task's velocity, the elbow's requests, the Gram matrix and
-        # two right-hand sides
-        self._elbow_work = np.zeros(3 * n + p + m * (2 * m + 3))
+        # kernel work: N Je^T, the task's velocity, the elbow's requests, w4's free task
+        # velocity, the factor of J J^T and two right-hand sides
+        self._elbow_work = np.zeros(3 * n + p + m * (m + 2))
         self._ones_p = np.ones(p)
         #: the speed each joint can shed within the horizon, min(Qd, Qdd tau_p) [rad/s]: the
         #: cap of the task's velocity plus the elbow's move (kernels.brake_share)

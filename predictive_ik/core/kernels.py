@@ -79,7 +79,7 @@ def fill_residuals(R, b, F1s, L1s, z, J, v, ec, clik_scaled, Je_z, elbow_rate, e
         null_elbow: the elbow's move with the task held, capped (NULL_SPACE_ELBOW_MOVE).
         s_plan: (p,) the last plan's s_i; qd_brake: (n,) min(Qd, Qdd tau_p) [rad/s].
         free_task: w4 leaves the task's least-norm velocity qd_t free (FREE_TASK_VELOCITY).
-        work: 3 n + p + m (2 m + 3) values.
+        work: 3 n + p + m (m + 2) values.
     """
     p, c = F1s.shape
     m, n = J.shape[1], J.shape[2]
@@ -108,30 +108,38 @@ def fill_residuals(R, b, F1s, L1s, z, J, v, ec, clik_scaled, Je_z, elbow_rate, e
                 R[row, nu + i] = -v[i, a]
                 b[row] = ec[ie, a] - acc
     nw, task_qd, rate = work[:n], work[n:2 * n], work[2 * n:2 * n + p]
-    tn_work = work[2 * n + p:2 * n + p + m * (m + 2)]
-    free_qd = work[2 * n + p + m * (m + 2):3 * n + p + m * (m + 2)]
-    G = work[3 * n + p + m * (m + 2):3 * n + p + m * (2 * m + 2)]
-    t = work[3 * n + p + m * (2 * m + 2):3 * n + p + m * (2 * m + 3)]
+    free_qd = work[2 * n + p:3 * n + p]
+    G = work[3 * n + p:3 * n + p + m * m]
+    y = work[3 * n + p + m * m:3 * n + p + m * (m + 1)]
+    t = work[3 * n + p + m * (m + 1):3 * n + p + m * (m + 2)]
     for i in range(p):
         rate[i] = elbow_rate[i]
+    for j in range(n):
+        free_qd[j] = 0.0
     if r >= 2:
+        elbow_move = elbow_row0 >= 0 and not damp_elbow
         for i in range(p):
             gain = 0.0
-            for j in range(n):
-                free_qd[j] = 0.0
+            # one factor of J J^T a instant, for the task's velocity and the elbow's move
+            factored = (free_task or (elbow_move and null_elbow)) and gram_cholesky(J[i], G)
             if free_task:
-                ie = i if ec.shape[0] > 1 else 0
-                for a in range(m):
-                    if clik_scaled:
-                        t[a] = s_plan[i] * (v[i, a] + ec[ie, a])
-                    else:
-                        t[a] = s_plan[i] * v[i, a] + ec[ie, a]
-                task_velocity(J[i], t, G, free_qd)
+                if factored:
+                    ie = i if ec.shape[0] > 1 else 0
+                    for a in range(m):
+                        if clik_scaled:
+                            t[a] = s_plan[i] * (v[i, a] + ec[ie, a])
+                        else:
+                            t[a] = s_plan[i] * v[i, a] + ec[ie, a]
+                    pinv_apply(J[i], G, t, free_qd)
+                else:
+                    for j in range(n):
+                        free_qd[j] = 0.0
             for j in range(n):
                 nw[j] = Je_z[i, j]
-            if elbow_row0 >= 0 and not damp_elbow:
-                capped = null_elbow and task_null_move(J[i], v[i], s_plan[i], nw, task_qd,
-                                                       tn_work)
+            if elbow_move:
+                capped = null_elbow and factored
+                if capped:
+                    null_move_from_factor(J[i], G, v[i], s_plan[i], nw, task_qd, y, t)
                 nrm2 = 0.0
                 for j in range(n):
                     nrm2 += Je_z[i, j] * nw[j]
@@ -169,12 +177,19 @@ def task_null_move(Ji, vi, si, w, task_qd, work):
     values). Returns False, w and task_qd untouched, when Ji has rank below m (a pivot
     <= 1e-12).
     """
-    m, n = Ji.shape
+    m = Ji.shape[0]
     G = work[:m * m]
-    y = work[m * m:m * m + m]
-    t = work[m * m + m:m * m + 2 * m]
     if not gram_cholesky(Ji, G):
         return False
+    null_move_from_factor(Ji, G, vi, si, w, task_qd, work[m * m:m * m + m],
+                          work[m * m + m:m * m + 2 * m])
+    return True
+
+
+@njit(**JIT)
+def null_move_from_factor(Ji, G, vi, si, w, task_qd, y, t):
+    """task_null_move with the Cholesky factor G of Ji Ji^T given (gram_cholesky); y, t: m."""
+    m, n = Ji.shape
     for a in range(m):
         acc = 0.0
         for j in range(n):
@@ -191,7 +206,6 @@ def task_null_move(Ji, vi, si, w, task_qd, work):
             acc_t += Ji[a, j] * t[a]
         w[j] -= acc
         task_qd[j] = acc_t
-    return True
 
 
 @njit(**JIT)
@@ -227,18 +241,24 @@ def task_velocity(Ji, t, G, out):
 
     t (m,) is overwritten; G is m x m work. Returns False, out = 0, when Ji has rank below m.
     """
-    m, n = Ji.shape
     if not gram_cholesky(Ji, G):
-        for j in range(n):
+        for j in range(out.shape[0]):
             out[j] = 0.0
         return False
+    pinv_apply(Ji, G, t, out)
+    return True
+
+
+@njit(**JIT)
+def pinv_apply(Ji, G, t, out):
+    """Set out to Ji^T (L L^T)^-1 t, G = L the factor of Ji Ji^T (gram_cholesky); t overwritten."""
+    m, n = Ji.shape
     gram_solve(G, m, t)
     for j in range(n):
         acc = 0.0
         for a in range(m):
             acc += Ji[a, j] * t[a]
         out[j] = acc
-    return True
 
 
 @njit(**JIT)
