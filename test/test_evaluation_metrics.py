@@ -240,13 +240,15 @@ def test_torque_demand_and_saturation_counted_per_tick():
     tau_ref[2, 3] = -101.0                          # same tick: counted once
     tau_ref[5, 8] = -100.0                          # at the limit: not over
     tau_ref[9, 1] = 100.5
+    tau_ref[11, 2] = 100.0 * (1.0 + 1e-9)           # on its row to the solver's accuracy
+    tau_ref[12, 6] = -(100.0 + 2e-6)                # over by more than LIMIT_TOL
     applied = np.clip(tau_ref, -tau_lim, tau_lim)
     m = torque_metrics(tau_ref, tau_lim, applied, tau_lim)
     assert m['torque_demand'] == pytest.approx(1.3)
-    assert m['torque_over_ticks'] == 2
-    assert m['torque_saturated_ticks'] == 3          # ticks 2, 5 (at the limit), 9
+    assert m['torque_over_ticks'] == 3               # ticks 2, 9, 12
+    assert m['torque_saturated_ticks'] == 5          # ticks 2, 5 (at the limit), 9, 11, 12
     ideal = torque_metrics(tau_ref, tau_lim)
-    assert ideal['torque_saturated_ticks'] is None and ideal['torque_over_ticks'] == 2
+    assert ideal['torque_saturated_ticks'] is None and ideal['torque_over_ticks'] == 3
     assert torque_metrics(None, None) == {'torque_demand': None, 'torque_over_ticks': None,
                                           'torque_saturated_ticks': None}
     with pytest.raises(InputError, match='tau_limit'):

@@ -43,8 +43,9 @@ Definitions (all in SI units; row k of the log is the state after tick k):
   from the state before the tick; row -1 is taken as row 0, at rest). ``torque_demand = max_(k,j)
   |tau_ref,k,j| / tau_max,j`` [-] over the motion's ticks (above 1: the reference is not
   torque-feasible; the paper bounds the accelerations only) and ``torque_over_ticks`` the
-  motion's ticks with a ratio above 1; with a plant, ``torque_saturated_ticks`` are the ticks
-  whose applied torque sits at its limit on some joint (the torque loop clamped it).
+  motion's ticks with some |tau_ref,j| above tau_max,j + ``LIMIT_TOL``; with a plant,
+  ``torque_saturated_ticks`` are the ticks whose applied torque sits at its limit on some
+  joint (the torque loop clamped it).
 """
 from typing import Mapping, Optional
 
@@ -238,7 +239,10 @@ def torque_metrics(tau_ref: Optional[np.ndarray], tau_limit: Optional[np.ndarray
             raise InputError(f'tau_limit must be > 0 [N m], got {lim!r}')
         ratio = np.abs(np.asarray(tau_ref, dtype=float)) / lim
         out['torque_demand'] = float(ratio.max()) if ratio.size else 0.0
-        out['torque_over_ticks'] = int(np.count_nonzero(np.any(ratio > 1.0, axis=1)))
+        # over by more than the limit checks' tolerance: a move the QP put on its torque
+        # row sits there to the solver's accuracy (ratios of 1 + 1e-9 were counted before)
+        over = np.abs(np.asarray(tau_ref, dtype=float)) > lim + LIMIT_TOL
+        out['torque_over_ticks'] = int(np.count_nonzero(np.any(over, axis=1)))
     if tau_applied is not None and tau_max is not None:
         at = np.abs(np.asarray(tau_applied, dtype=float)) >= np.asarray(tau_max) - LIMIT_TOL
         out['torque_saturated_ticks'] = int(np.count_nonzero(np.any(at, axis=1)))

@@ -244,7 +244,9 @@ WHOLE_RUN_NOTE = (
     'Torque: the inverse dynamics M(q) qdd + h(q, qd) of the reference (the torque that '
     'following it exactly needs) over sim.tau_max; demand worst = its largest ratio over the '
     'ticks until rest, joints and seeds (above 1 the reference is not torque-feasible: the '
-    'paper bounds only the accelerations); over-torque ticks = ticks with a ratio above 1; '
+    'paper bounds only the accelerations); over-torque ticks = ticks with some joint above '
+    'its limit by more than 1e-6 N m (a move on its torque row sits there to the accuracy of '
+    'the solver); '
     'saturated-torque ticks = MuJoCo ticks whose applied torque sat at its limit (n/a on the '
     'ideal plant).')
 TABLE2_NOTE = (
