@@ -10,8 +10,8 @@ from predictive_ik.evaluation.metrics import (acceleration_jumps, chatter_metric
                                               swing_count, SWING_FRACTION, SWING_WINDOW,
                                               torque_metrics)
 from predictive_ik.evaluation.paper import paper_table1, paper_table2, paper_table3
-from predictive_ik.evaluation.tables import (aggregate, cell, table1, table2, tables_markdown,
-                                             whole_run_table)
+from predictive_ik.evaluation.tables import (aggregate, cell, paper_comparison, table1, table2,
+                                             tables_markdown, whole_run_table)
 from predictive_ik.paths import path_x1, path_x2
 
 N = 9
@@ -318,6 +318,27 @@ def test_aggregate_means_over_seeds_and_table_cells():
     md2 = table2(aggregate([_record('X2', 0.8, 'local', 0, 0.1, 'mujoco')]))
     row2 = [ln for ln in md2.splitlines() if ln.startswith('| 2d |')][0]
     assert '1.00e-01 (1.53e-01)' in row2 and 'n/a (5.31e-03)' in row2
+
+
+def test_paper_comparison_rows_and_misses():
+    # X1 at 2 s; the paper: local z 1.33, p = 3 e_max 2.59e-4, s_mean 0.964, z 1.39 (margin 0.06)
+    loc = dict(_record('X1', 2.0, 'local', 1, 1e-2), z_elb_mean=1.30)
+    good = dict(_record('X1', 2.0, 'predictive-p3', 1, 1.295e-4), s_mean=0.920,
+                z_elb_mean=1.345)
+    agg = aggregate([loc, good])
+    md = paper_comparison(agg, ['X1'], {'X1': [2.0]}, ('local', 'predictive-p3'))
+    row = [ln for ln in md.splitlines() if ln.startswith('| X1 | 2 | p = 3 |')][0]
+    # e_max 1.295e-4 / 2.59e-4 = 0.5; s_mean 0.920 - 0.964 = -0.044 (within 0.05);
+    # margin 0.045 against the paper's 0.06: a share of 0.75
+    assert row == '| X1 | 2 | p = 3 | 0.5 | -0.044 | 0.045 (0.060) | 0.75 |'
+    bad = dict(good, e_max_paper=5.18e-4, s_mean=0.900, z_elb_mean=1.325)
+    md = paper_comparison(aggregate([loc, bad]), ['X1'], {'X1': [2.0]},
+                          ('local', 'predictive-p3'))
+    row = [ln for ln in md.splitlines() if ln.startswith('| X1 | 2 | p = 3 |')][0]
+    assert row == '| X1 | 2 | p = 3 | 2 (miss) | -0.064 (miss) | 0.025 (0.060) | 0.417 (miss) |'
+    # no local run: no margin, no miss claimed
+    md = paper_comparison(aggregate([good]), ['X1'], {'X1': [2.0]}, ('local', 'predictive-p3'))
+    assert '| n/a (0.060) | n/a |' in md
 
 
 def test_tables_markdown_sections():

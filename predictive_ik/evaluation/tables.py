@@ -170,6 +170,53 @@ def table1(agg: Dict[Key, dict], paths: Sequence[str], t_tots: Dict[str, Sequenc
     return '\n'.join(lines)
 
 
+#: The checks of the comparison table (issue 13's acceptance): e_max at most the paper's,
+#: s_mean at least the paper's minus S_MEAN_SLACK, the elbow's margin over the local method
+#: at least MARGIN_SHARE of the paper's margin.
+S_MEAN_SLACK = 0.05
+MARGIN_SHARE = 0.5
+
+
+def _checked(value: Optional[float], ok: bool, kind: str) -> str:
+    """Format a value, marked '(miss)' when its check fails."""
+    return fmt(value, kind) if value is None or ok else f'{fmt(value, kind)} (miss)'
+
+
+def paper_comparison(agg: Dict[Key, dict], paths: Sequence[str],
+                     t_tots: Dict[str, Sequence[float]],
+                     methods: Sequence[str] = TABLE1_METHODS, plant: str = 'ideal') -> str:
+    """Compare Table I's predictive rows with the paper's: e_max ratio, s_mean gap, margin share.
+
+    margin = z_elb,mean(method) - z_elb,mean(local), ours and the paper's; share = ours / paper's.
+    """
+    head = ['path', 'T_tot [s]', 'method', 'e_max / paper', 's_mean - paper',
+            'elbow margin over Local [m] (paper)', 'margin / paper margin']
+    lines = [_row(head), _row(['---'] * len(head))]
+    for path in paths:
+        for t in t_tots[path]:
+            pl = paper_table1(path, t, 'local')
+            z_loc = _get(agg, (path, t, 'local', plant), 'z_elb_mean')
+            for m in methods:
+                pm = paper_table1(path, t, m)
+                if m == 'local' or pm is None or (path, t, m, plant) not in agg:
+                    continue
+                ratio = _ratio(_get(agg, (path, t, m, plant), 'e_max_paper'), pm['e_max'])
+                s = _get(agg, (path, t, m, plant), 's_mean')
+                ds = None if s is None else s - pm['s_mean']
+                z = _get(agg, (path, t, m, plant), 'z_elb_mean')
+                margin = None if z is None or z_loc is None else z - z_loc
+                paper_margin = None if pl is None else pm['z_elb_mean'] - pl['z_elb_mean']
+                share = None if margin is None or paper_margin is None or paper_margin <= 0.0 \
+                    else margin / paper_margin
+                lines.append(_row([
+                    path, f'{t:g}', _SHORT.get(m, m),
+                    _checked(ratio, ratio is not None and ratio <= 1.0, 'r'),
+                    _checked(ds, ds is not None and ds >= -S_MEAN_SLACK, 's'),
+                    cell(margin, paper_margin, 's'),
+                    _checked(share, share is not None and share >= MARGIN_SHARE, 'r')]))
+    return '\n'.join(lines)
+
+
 def table2(agg: Dict[Key, dict], plant: str = 'mujoco', methods=TABLE2_METHODS) -> str:
     """Table II: the Fig. 2a-d cases on the simulated plant, nominal paths."""
     head = ['Figure', 'path', 'T_tot [s]']
@@ -231,6 +278,13 @@ TABLE1_NOTE = (
     'ticks with nominal time sigma < T_tot, as the paper (the whole run is in the whole-run '
     'table). The paper gives no planar-arm geometry; ours was identified from its own '
     'local-method results on X1 (docs/robot.md).')
+COMPARISON_NOTE = (
+    'Each predictive row of Table I against the same row of the paper: e_max (sigma < T_tot) '
+    "over the paper's; s_mean minus the paper's; the elbow's margin over the local method "
+    "(z_elb,mean of the method minus that of the local method, ours and the paper's) and its "
+    f"share of the paper's margin. (miss) marks e_max above the paper's, s_mean more than "
+    f"{S_MEAN_SLACK:g} below it, or a margin below {MARGIN_SHARE:g} of the paper's (the checks "
+    'of docs/motion_quality.md). The robots differ: the paper gives no planar-arm geometry.')
 WHOLE_RUN_NOTE = (
     'The whole run, from the start of the path until rest (sigma >= T_tot and |qd| < 1e-4 '
     'rad/s) and the settle time after it. finished = runs that came to rest after the task / '
@@ -274,6 +328,9 @@ def tables_markdown(records: Sequence[dict], paths: Sequence[str],
     if 'ideal' in plants:
         out += ['## Table I: local vs predictive method', '', TABLE1_NOTE, '',
                 table1(agg, paths, t_tots, t1_methods), '']
+        if 'local' in t1_methods:
+            out += ['## Table I against the paper', '', COMPARISON_NOTE, '',
+                    paper_comparison(agg, paths, t_tots, t1_methods), '']
     out += ['## Whole run: finish, path error until rest, chatter, jerk', '', WHOLE_RUN_NOTE, '',
             whole_run_table(agg, paths, t_tots, methods), '']
     if 'mujoco' in plants:
