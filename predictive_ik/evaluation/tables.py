@@ -282,7 +282,7 @@ COMPARISON_NOTE = (
     'Each predictive row of Table I against the same row of the paper: e_max (sigma < T_tot) '
     "over the paper's; s_mean minus the paper's; the elbow's margin over the local method "
     "(z_elb,mean of the method minus that of the local method, ours and the paper's) and its "
-    f"share of the paper's margin. (miss) marks e_max above the paper's, s_mean more than "
+    "share of the paper's margin. (miss) marks e_max above the paper's, s_mean more than "
     f"{S_MEAN_SLACK:g} below it, or a margin below {MARGIN_SHARE:g} of the paper's (the checks "
     'of docs/motion_quality.md). The robots differ: the paper gives no planar-arm geometry.')
 WHOLE_RUN_NOTE = (
