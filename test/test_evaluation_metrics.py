@@ -339,6 +339,11 @@ def test_paper_comparison_rows_and_misses():
     # no local run: no margin, no miss claimed
     md = paper_comparison(aggregate([good]), ['X1'], {'X1': [2.0]}, ('local', 'predictive-p3'))
     assert '| n/a (0.060) | n/a |' in md
+    # a path without paper values: no rows, no section
+    other = [dict(r, path='square') for r in (loc, good)]
+    assert paper_comparison(aggregate(other), ['square'], {'square': [2.0]}) == ''
+    md = tables_markdown(other, ['square'], {'square': [2.0]}, ['local', 'predictive-p3'])
+    assert 'Table I: local' in md and 'against the paper' not in md
 
 
 def test_tables_markdown_sections():

@@ -188,6 +188,7 @@ def paper_comparison(agg: Dict[Key, dict], paths: Sequence[str],
     """Compare Table I's predictive rows with the paper's: e_max ratio, s_mean gap, margin share.
 
     margin = z_elb,mean(method) - z_elb,mean(local), ours and the paper's; share = ours / paper's.
+    Returns '' when no row has a paper value (a path file's paths).
     """
     head = ['path', 'T_tot [s]', 'method', 'e_max / paper', 's_mean - paper',
             'elbow margin over Local [m] (paper)', 'margin / paper margin']
@@ -214,7 +215,7 @@ def paper_comparison(agg: Dict[Key, dict], paths: Sequence[str],
                     _checked(ds, ds is not None and ds >= -S_MEAN_SLACK, 's'),
                     cell(margin, paper_margin, 's'),
                     _checked(share, share is not None and share >= MARGIN_SHARE, 'r')]))
-    return '\n'.join(lines)
+    return '\n'.join(lines) if len(lines) > 2 else ''
 
 
 def table2(agg: Dict[Key, dict], plant: str = 'mujoco', methods=TABLE2_METHODS) -> str:
@@ -328,9 +329,9 @@ def tables_markdown(records: Sequence[dict], paths: Sequence[str],
     if 'ideal' in plants:
         out += ['## Table I: local vs predictive method', '', TABLE1_NOTE, '',
                 table1(agg, paths, t_tots, t1_methods), '']
-        if 'local' in t1_methods:
-            out += ['## Table I against the paper', '', COMPARISON_NOTE, '',
-                    paper_comparison(agg, paths, t_tots, t1_methods), '']
+        comparison = paper_comparison(agg, paths, t_tots, t1_methods)
+        if comparison:      # rows of the paper's paths only
+            out += ['## Table I against the paper', '', COMPARISON_NOTE, '', comparison, '']
     out += ['## Whole run: finish, path error until rest, chatter, jerk', '', WHOLE_RUN_NOTE, '',
             whole_run_table(agg, paths, t_tots, methods), '']
     if 'mujoco' in plants:
