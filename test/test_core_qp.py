@@ -8,7 +8,8 @@ from predictive_ik import load_config
 from predictive_ik.core.certificate import kkt_certificate
 from predictive_ik.core.formulation import BOUND_MARGIN, NULL_SPACE_ELBOW_MOVE, PredictiveQP
 from predictive_ik.core.horizon import make_horizon, parabolic_instants, transition
-from predictive_ik.core.kernels import brake_share, task_null_move, task_velocity
+from predictive_ik.core.kernels import (brake_share, gram_cholesky, null_move_from_factor,
+                                        pinv_apply)
 from predictive_ik.core.limits import JointLimits
 from predictive_ik.core.qp import DaqpBackend, OsqpBackend
 
@@ -337,6 +338,25 @@ def test_w4_velocity_rows_damp_the_velocity_beyond_the_elbow_request(damps_elbow
     elbow = qp.level_rows['secondary']
     np.testing.assert_allclose(qp.R[elbow] @ x - qp.b[elbow],
                                np.einsum('ij,ij->i', Je, qd) - asked, atol=1e-10)
+
+
+def task_null_move(Ji, vi, si, w, task_qd, work):
+    """Project w as fill_residuals does: factor J J^T, then N w (False below rank m)."""
+    m = Ji.shape[0]
+    if not gram_cholesky(Ji, work[:m * m]):
+        return False
+    null_move_from_factor(Ji, work[:m * m], vi, si, w, task_qd, work[m * m:m * m + m],
+                          work[m * m + m:])
+    return True
+
+
+def task_velocity(Ji, t, G, out):
+    """Set out to J^+ t as fill_residuals does for w4 (0 and False below rank m)."""
+    if not gram_cholesky(Ji, G):
+        out[:] = 0.0
+        return False
+    pinv_apply(Ji, G, t, out)
+    return True
 
 
 @pytest.mark.parametrize('m', [3, 6])

@@ -62,8 +62,9 @@ def fill_residuals(R, b, F1s, L1s, z, J, v, ec, clik_scaled, Je_z, elbow_rate, e
                          qd_e[i] the least-norm velocity of the elbow's request (elbow level,
                          damp_elbow False), else 0: Je_z[i] rate / |Je_z[i]|^2, or with
                          null_elbow N Je_z[i] rate / (Je_z N Je_z), N = I - J^+ J (the task
-                         held; task_null_move); scaled down to lie within qd_max (near an elbow
-                         singularity, |Je_z| -> 0, the request is not one the joints can meet)
+                         held; null_move_from_factor); scaled down to lie within qd_max (near an
+                         elbow singularity, |Je_z| -> 0, the request is not one the joints can
+                         meet)
                          and, with null_elbow, by brake_share against the task's own velocity
                          J^+ v s_plan and qd_brake; the elbow row then asks Je_z qd_e[i]
 
@@ -170,25 +171,11 @@ def fill_residuals(R, b, F1s, L1s, z, J, v, ec, clik_scaled, Je_z, elbow_rate, e
 
 
 @njit(**JIT)
-def task_null_move(Ji, vi, si, w, task_qd, work):
+def null_move_from_factor(Ji, G, vi, si, w, task_qd, y, t):
     """Set w to N w, N = I - Ji^+ Ji, and task_qd to Ji^+ vi si (the task's least-norm move).
 
-    Ji^+ = Ji^T (Ji Ji^T)^-1 by a Cholesky factor of the m x m Gram matrix (work: m (m + 2)
-    values). Returns False, w and task_qd untouched, when Ji has rank below m (a pivot
-    <= 1e-12).
+    Ji^+ = Ji^T (Ji Ji^T)^-1 with G the Cholesky factor of Ji Ji^T (gram_cholesky); y, t: m work.
     """
-    m = Ji.shape[0]
-    G = work[:m * m]
-    if not gram_cholesky(Ji, G):
-        return False
-    null_move_from_factor(Ji, G, vi, si, w, task_qd, work[m * m:m * m + m],
-                          work[m * m + m:m * m + 2 * m])
-    return True
-
-
-@njit(**JIT)
-def null_move_from_factor(Ji, G, vi, si, w, task_qd, y, t):
-    """task_null_move with the Cholesky factor G of Ji Ji^T given (gram_cholesky); y, t: m."""
     m, n = Ji.shape
     for a in range(m):
         acc = 0.0
@@ -232,20 +219,6 @@ def gram_cholesky(Ji, G):
                 G[a * m + a] = np.sqrt(acc)
             else:
                 G[a * m + c] = acc / G[c * m + c]
-    return True
-
-
-@njit(**JIT)
-def task_velocity(Ji, t, G, out):
-    """Set out to Ji^+ t = Ji^T (Ji Ji^T)^-1 t, the task velocity t's least-norm move.
-
-    t (m,) is overwritten; G is m x m work. Returns False, out = 0, when Ji has rank below m.
-    """
-    if not gram_cholesky(Ji, G):
-        for j in range(out.shape[0]):
-            out[j] = 0.0
-        return False
-    pinv_apply(Ji, G, t, out)
     return True
 
 

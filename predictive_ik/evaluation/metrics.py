@@ -294,7 +294,7 @@ def compute_metrics(log: Mapping[str, np.ndarray], path, t_tot: float, lower: np
     out.update(chatter_metrics(qdd_motion, lower[2], upper[2], period))
     swings = swing_count(qdd_motion, lower[2], upper[2], int(round(SWING_WINDOW / period)))
     out['swings'] = swings
-    out['swing_rate'] = swings / (qdd_motion.shape[0] * period)
+    out['swing_rate'] = swings / (qdd_motion.shape[0] * period) if qdd_motion.size else 0.0
     out.update({
         't_solve_mean': float(np.mean(st)),
         't_solve_p99': float(np.percentile(st, SOLVE_PERCENTILE)),

@@ -133,8 +133,7 @@ def verdict(rec: dict, local: Optional[dict], slow: Optional[float]) -> List[str
 
 HEAD = (f'{"path":<9}{"T_tot":>6} {"method":<22}{"seed":>4} {"fin":>3} {"s_mean":>6} '
         f'{"e_max":>9} {"e_paper":>9} {"chat%":>6} {"jerk":>8} {"swg/s":>6} {"z_elb":>5} '
-        f'{"viol":>4} '
-        f'{"fail":>5} {"lvl":>5} {"wall":>6}  verdict')
+        f'{"viol":>4} {"fail":>5} {"lvl":>5} {"wall":>6}  verdict')
 
 
 def method_label(rec: dict) -> str:
