@@ -237,11 +237,12 @@ def torque_metrics(tau_ref: Optional[np.ndarray], tau_limit: Optional[np.ndarray
         lim = np.asarray(tau_limit, dtype=float).reshape(-1)
         if not np.all(lim > 0.0):
             raise InputError(f'tau_limit must be > 0 [N m], got {lim!r}')
-        ratio = np.abs(np.asarray(tau_ref, dtype=float)) / lim
+        tau_abs = np.abs(np.asarray(tau_ref, dtype=float))
+        ratio = tau_abs / lim
         out['torque_demand'] = float(ratio.max()) if ratio.size else 0.0
         # over by more than the limit checks' tolerance: a move the QP put on its torque
         # row sits there to the solver's accuracy (ratios of 1 + 1e-9 were counted before)
-        over = np.abs(np.asarray(tau_ref, dtype=float)) > lim + LIMIT_TOL
+        over = tau_abs > lim + LIMIT_TOL
         out['torque_over_ticks'] = int(np.count_nonzero(np.any(over, axis=1)))
     if tau_applied is not None and tau_max is not None:
         at = np.abs(np.asarray(tau_applied, dtype=float)) >= np.asarray(tau_max) - LIMIT_TOL

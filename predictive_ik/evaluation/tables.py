@@ -12,6 +12,7 @@ from typing import Dict, Iterable, List, Optional, Sequence, Tuple
 
 import numpy as np
 
+from predictive_ik.evaluation.metrics import LIMIT_TOL
 from predictive_ik.evaluation.paper import (paper_table1, paper_table2, paper_table3,
                                             TABLE2_CASES, TABLE2_METHODS)
 
@@ -300,8 +301,8 @@ WHOLE_RUN_NOTE = (
     'following it exactly needs) over sim.tau_max; demand worst = its largest ratio over the '
     'ticks until rest, joints and seeds (above 1 the reference is not torque-feasible: the '
     'paper bounds only the accelerations); over-torque ticks = ticks with some joint above '
-    'its limit by more than 1e-6 N m (a move on its torque row sits there to the accuracy of '
-    'the solver); '
+    f'its limit by more than {LIMIT_TOL:g} N m (a move on its torque row sits there to the '
+    'accuracy of the solver); '
     'saturated-torque ticks = MuJoCo ticks whose applied torque sat at its limit (n/a on the '
     'ideal plant).')
 TABLE2_NOTE = (
