@@ -1,0 +1,77 @@
+"""The offline elbow bound of docs/experiments/elbow_bound.py keeps its constraints.
+
+On the first 0.3 s of X1 at 1 s (shipped weighted form, seed 1), the bound's knots hold the run's
+TCP points, stay within the joints' position bounds, within Qd_max Delta per knot and Qdd_max
+Delta^2 per second difference (from rest, q_0 fixed), and raise the elbow above the run's.
+The difference operators are checked against numpy.diff.
+"""
+import importlib.util
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from predictive_ik import load_config
+from predictive_ik.evaluation.experiment import run, RunSpec
+from predictive_ik.robot.kinematics import default_kinematics
+
+SCRIPT = Path(__file__).resolve().parents[1] / 'docs' / 'experiments' / 'elbow_bound.py'
+#: knots of the test window (5 ms apart: 0.3 s)
+KNOTS = 60
+#: HiGHS' primal feasibility tolerance on the programs' rows [rad] (measured excess 7.9e-8 rad
+#: of a second difference, 0.003 rad/s^2)
+ROUND = 1e-7
+
+
+def _module():
+    spec = importlib.util.spec_from_file_location('elbow_bound', SCRIPT)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+@pytest.fixture(scope='module')
+def bound():
+    eb = _module()
+    cfg = load_config()
+    kin = default_kinematics(cfg)
+    r = run(RunSpec('X1', 1.0, 'shipped', 1, formulation='weighted'))
+    ks = np.flatnonzero(r.log['sigma'] < 1.0)[::5][:KNOTS]
+    rob = cfg.robot
+    prob = eb.ElbowBound(kin, r.log['q'][ks], r.log['tcp'][ks], rob.q_max, rob.qd_max,
+                         rob.qdd_max, 0.005)
+    q_run = prob.q.copy()
+    z_run, z_bound, err = prob.solve(iters=25)
+    return eb, kin, rob, r.log['tcp'][ks], q_run, prob.q, z_run, z_bound, err
+
+
+def test_difference_rows_are_numpy_diff():
+    eb = _module()
+    rng = np.random.default_rng(0)
+    q = rng.normal(size=(7, 3))
+    d1 = eb._difference_rows(7, 3, 1) @ q.ravel()
+    assert np.allclose(d1, np.diff(q, axis=0).ravel(), atol=1e-15)
+    d2 = eb._difference_rows(7, 3, 2) @ q.ravel()
+    padded = np.vstack([q[:1], q])                 # q_(-1) = q_0: from rest
+    assert np.allclose(d2, np.diff(padded, 2, axis=0).ravel(), atol=1e-15)
+
+
+def test_bound_holds_the_tcp_and_the_limits(bound):
+    _, kin, rob, x, q_run, q, _, _, err = bound
+    assert np.array_equal(q[0], q_run[0])
+    tcp = np.array([kin.tcp(qk) for qk in q])
+    assert np.max(np.linalg.norm(tcp - x, axis=1)) == pytest.approx(err)
+    assert err < 1e-6
+    assert np.all(np.abs(q) <= np.asarray(rob.q_max) + ROUND)
+    v = np.diff(q, axis=0)
+    assert np.all(np.abs(v) <= np.asarray(rob.qd_max) * 0.005 + ROUND)
+    a = np.diff(np.vstack([q[:1], q]), 2, axis=0)
+    assert np.all(np.abs(a) <= np.asarray(rob.qdd_max) * 0.005 ** 2 + ROUND)
+
+
+def test_bound_raises_the_elbow(bound):
+    _, kin, _, _, q_run, q, z_run, z_bound, _ = bound
+    assert z_run == pytest.approx(np.mean([kin.elbow(qk)[2] for qk in q_run]))
+    assert z_bound == pytest.approx(np.mean([kin.elbow(qk)[2] for qk in q]))
+    # measured: 1.1904 -> 1.2065 m (the run's knots are feasible, the bound starts there)
+    assert z_bound > z_run + 0.01
