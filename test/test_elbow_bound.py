@@ -13,6 +13,7 @@ import pytest
 
 from predictive_ik import load_config
 from predictive_ik.evaluation.experiment import run, RunSpec
+from predictive_ik.paths.timing import TimingLaw
 from predictive_ik.robot.kinematics import default_kinematics
 
 SCRIPT = Path(__file__).resolve().parents[1] / 'docs' / 'experiments' / 'elbow_bound.py'
@@ -31,18 +32,24 @@ def _module():
 
 
 @pytest.fixture(scope='module')
-def bound():
-    eb = _module()
+def window():
     cfg = load_config()
-    kin = default_kinematics(cfg)
     r = run(RunSpec('X1', 1.0, 'shipped', 1, formulation='weighted'))
     ks = np.flatnonzero(r.log['sigma'] < 1.0)[::5][:KNOTS]
+    return cfg, default_kinematics(cfg), r.log['q'][ks], r.log['tcp'][ks], r.log['sigma'][ks]
+
+
+def _solve(window, rise=None):
+    cfg, kin, q_run, x, _ = window
     rob = cfg.robot
-    prob = eb.ElbowBound(kin, r.log['q'][ks], r.log['tcp'][ks], rob.q_max, rob.qd_max,
-                         rob.qdd_max, 0.005)
-    q_run = prob.q.copy()
+    prob = _module().ElbowBound(kin, q_run, x, rob.q_max, rob.qd_max, rob.qdd_max, 0.005, rise)
     z_run, z_bound, err = prob.solve(iters=25)
-    return eb, kin, rob, r.log['tcp'][ks], q_run, prob.q, z_run, z_bound, err
+    return kin, rob, x, q_run, prob.q, z_run, z_bound, err
+
+
+@pytest.fixture(scope='module')
+def bound(window):
+    return _solve(window)
 
 
 def test_difference_rows_are_numpy_diff():
@@ -57,7 +64,7 @@ def test_difference_rows_are_numpy_diff():
 
 
 def test_bound_holds_the_tcp_and_the_limits(bound):
-    _, kin, rob, x, q_run, q, _, _, err = bound
+    kin, rob, x, q_run, q, _, _, err = bound
     assert np.array_equal(q[0], q_run[0])
     tcp = np.array([kin.tcp(qk) for qk in q])
     assert np.max(np.linalg.norm(tcp - x, axis=1)) == pytest.approx(err)
@@ -70,8 +77,25 @@ def test_bound_holds_the_tcp_and_the_limits(bound):
 
 
 def test_bound_raises_the_elbow(bound):
-    _, kin, _, _, q_run, q, z_run, z_bound, _ = bound
+    kin, _, _, q_run, q, z_run, z_bound, _ = bound
     assert z_run == pytest.approx(np.mean([kin.elbow(qk)[2] for qk in q_run]))
     assert z_bound == pytest.approx(np.mean([kin.elbow(qk)[2] for qk in q]))
     # measured: 1.1904 -> 1.2065 m (the run's knots are feasible, the bound starts there)
     assert z_bound > z_run + 0.01
+
+
+def test_bound_that_follows_the_request_rises_no_faster(window, bound):
+    """--follow-request: z_elb rises by at most eta(sigma_(k+1)) - eta(sigma_k) a knot.
+
+    Where the run itself rose faster, the bound may rise as fast as the run (the start is
+    feasible by construction); the linearisation leaves a second-order excess.
+    """
+    sigma = window[4]
+    rise = np.diff(TimingLaw(1.0).eta(sigma))
+    kin, _, _, q_run, q, z_run, z_bound, err = _solve(window, rise)
+    assert err < 1e-6
+    z = np.array([kin.elbow(qk)[2] for qk in q])
+    z0 = np.array([kin.elbow(qk)[2] for qk in q_run])
+    assert np.all(np.diff(z) <= np.maximum(rise, np.diff(z0)) + 1e-5)
+    # measured: 1.1904 -> 1.1920 m, below the unbounded 1.2065 m
+    assert z_run + 5e-4 < z_bound < bound[6]

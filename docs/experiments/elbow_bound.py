@@ -14,18 +14,28 @@ run's start at rest. Over knots k = 0..N-1, Delta apart (a multiple of T), it so
            |q_(k+1) - 2 q_k + q_(k-1)| <= Qdd_max Delta^2 (q_(-1) = q_0: from rest)
 
 by sequential linear programming (HiGHS through scipy): z and p linearised about the last
-iterate, a box trust region on the step, halved when a step does not raise sum z or leaves
-the path by more than TASK_TOL. It starts from the run's own joints (feasible up to the run's
-path error), so its value is at least the run's; it is a local optimum, not a global one.
+iterate, a box trust region on the step, halved when a step does not raise the merit
+sum z - MERIT_TASK sum |p - x| or leaves the path by more than TASK_TOL. Each program's
+equality rows correct the residual the last step left; the last programs (trust regions
+POLISH) take it to the order of 1e-8 m, and the script prints it. It starts from the run's
+own joints (its TCP points are theirs), so its value is at least the run's; it is a local
+optimum, not a global one.
 Torque, the jerk bound and the rest after the path are left out: relaxations, so the bound can
 only be higher. HiGHS holds the rows to its feasibility tolerance, 1e-7 rad (of a second
 difference: 0.003 rad/s^2 at Delta = 5 ms).
+
+``--follow-request`` adds what the paper's request allows, x2' = |d eta / d sigma| per
+nominal second (Section IV; the elbow's own velocity, scaled by s as the TCP's): the elbow may
+not rise faster than asked, z_elb(q_(k+1)) - z_elb(q_k) <= eta(sigma_(k+1)) - eta(sigma_k) [m]
+(eta of (27), 1 m over the path). The bound is then that of a controller that meets the request
+wherever the path lets it and never overshoots it.
 
 ``--stretch c`` holds the same TCP points with the wall time stretched by c (knots c Delta
 apart): the motion as a uniformly lower s would give it, s(t) / c.
 
     .venv/bin/python docs/experiments/elbow_bound.py X1:1:1 [X1:2:2 ...] [--stretch 1 1.2]
         [--method shipped] [--formulation weighted] [--knot 0.005] [--plot FILE.png]
+        [--follow-request]
 
 A case is path:T_tot:seed (the paper's X1 or X2). Prints, per case and stretch, the run's
 z_elb,mean over its window (sigma < T_tot), the bound's, and the bound's largest task residual.
@@ -38,12 +48,13 @@ from scipy import sparse
 from scipy.optimize import linprog
 
 from predictive_ik.evaluation.experiment import run, RunSpec
+from predictive_ik.paths.timing import TimingLaw
 
 #: Weight of the path residual in the merit sum z - MERIT_TASK sum |p(q_k) - x_k| [m/m].
 MERIT_TASK = 1.0
-#: Trust regions of the last programs [rad]: the elbow's gain is kept and the residual that
-#: the last steps left is corrected (it falls as the square of the step).
-POLISH = (1e-3, 3e-4, 1e-4, 3e-5, 1e-5)
+#: Trust regions of the last programs [rad], tried in turn: each keeps a step that lowers the
+#: largest path residual the last steps left (it falls as the square of the step).
+POLISH = (1e-2, 3e-3, 1e-3, 3e-4, 1e-4, 3e-5, 1e-5)
 #: Largest distance of a step's TCP from the run's [m]; the next linear program corrects it.
 TASK_TOL = 1e-3
 #: First half-width of the trust region on each joint's step [rad].
@@ -72,8 +83,10 @@ def _difference_rows(N: int, n: int, order: int) -> sparse.csr_matrix:
 class ElbowBound:
     """The problem of the module doc for one run's knots (q_run: (N, n), x: (N, 3))."""
 
-    def __init__(self, kin, q_run, x, q_lim, qd_lim, qdd_lim, delta):
+    def __init__(self, kin, q_run, x, q_lim, qd_lim, qdd_lim, delta, rise=None):
+        """rise: (N - 1,) the largest rise of z_elb per knot [m], or None (unbounded)."""
         self.kin, self.x = kin, np.asarray(x, dtype=float)
+        self.rise = None if rise is None else np.asarray(rise, dtype=float)
         self.q = np.array(q_run, dtype=float)
         self.N, self.n = self.q.shape
         self.q_lo, self.q_hi = -np.asarray(q_lim, dtype=float), np.asarray(q_lim, dtype=float)
@@ -95,7 +108,7 @@ class ElbowBound:
             J[k] = self.kin.tcp_jacobian(q[k])
         return z, gz, p, J
 
-    def step(self, q, gz, p, J, rho):
+    def step(self, q, z, gz, p, J, rho):
         """Solve the linear program about q with trust region rho; return dq (N, n) or None."""
         N, n = self.N, self.n
         A_eq = sparse.block_diag([J[k] for k in range(1, N)], format='csr')
@@ -103,8 +116,17 @@ class ElbowBound:
         b_eq = (self.x[1:] - p[1:]).ravel()
         qf = q.ravel()
         v, a = self.D1 @ qf, self.D2 @ qf
-        A_ub = sparse.vstack([self.D1, -self.D1, self.D2, -self.D2], format='csr')
-        b_ub = np.concatenate([self.v_max - v, self.v_max + v, self.a_max - a, self.a_max + a])
+        rows = [self.D1, -self.D1, self.D2, -self.D2]
+        b_ub = [self.v_max - v, self.v_max + v, self.a_max - a, self.a_max + a]
+        if self.rise is not None:                    # gz_(k+1) dq_(k+1) - gz_k dq_k <= ...
+            cols = np.arange(N * n).reshape(N, n)
+            data = np.concatenate([-gz[:-1], gz[1:]], axis=1).ravel()
+            col = np.concatenate([cols[:-1], cols[1:]], axis=1).ravel()
+            row = np.repeat(np.arange(N - 1), 2 * n)
+            rows.append(sparse.csr_matrix((data, (row, col)), shape=(N - 1, N * n)))
+            b_ub.append(self.rise - np.diff(z))
+        A_ub = sparse.vstack(rows, format='csr')
+        b_ub = np.concatenate(b_ub)
         lo = np.maximum(self.q_lo - q, -rho)
         hi = np.minimum(self.q_hi - q, rho)
         lo[0], hi[0] = 0.0, 0.0                       # q_0: the run's start
@@ -128,7 +150,7 @@ class ElbowBound:
         for _ in range(iters):
             if rho < TRUST_MIN:
                 break
-            dq = self.step(q, gz, p, J, rho)
+            dq = self.step(q, z, gz, p, J, rho)
             if dq is None:
                 rho *= 0.5
                 continue
@@ -141,10 +163,13 @@ class ElbowBound:
             else:
                 rho *= 0.5
         for rho in POLISH:
-            dq = self.step(q, gz, p, J, rho)
-            if dq is not None:
-                q = q + dq
-                z, gz, p, J = self.evaluate(q)
+            dq = self.step(q, z, gz, p, J, rho)
+            if dq is None:
+                continue
+            z_t, gz_t, p_t, J_t = self.evaluate(q + dq)
+            if np.max(np.linalg.norm(p_t - self.x, axis=1)) < np.max(
+                    np.linalg.norm(p - self.x, axis=1)):
+                q, z, gz, p, J = q + dq, z_t, gz_t, p_t, J_t
         err = float(np.max(np.linalg.norm(p[1:] - self.x[1:], axis=1)))
         self.q = q
         return z_run, float(np.mean(z)), err
@@ -181,6 +206,8 @@ def main(argv=None) -> int:
     ap.add_argument('--knot', type=float, default=0.005, help='knot spacing Delta [s]')
     ap.add_argument('--stretch', type=float, nargs='+', default=[1.0])
     ap.add_argument('--iters', type=int, default=60)
+    ap.add_argument('--follow-request', action='store_true',
+                    help="the elbow may not rise faster than the paper's request")
     ap.add_argument('--save', help='write the knots (t, sigma, q_run, q_bound) to this .npz')
     ap.add_argument('--plot', help='PNG of z_elb(t) of the first case: local, run, bound')
     args = ap.parse_args(argv)
@@ -197,9 +224,10 @@ def main(argv=None) -> int:
         win = np.flatnonzero(r.log['sigma'] < T)
         step = max(1, int(round(args.knot / 0.001)))
         ks = win[::step]
+        rise = np.diff(TimingLaw(T).eta(r.log['sigma'][ks])) if args.follow_request else None
         for c in args.stretch:
             prob = ElbowBound(kin, r.log['q'][ks], r.log['tcp'][ks], rob.q_max, rob.qd_max,
-                              rob.qdd_max, c * step * 0.001)
+                              rob.qdd_max, c * step * 0.001, rise)
             q_run = prob.q.copy()
             z_run, z_b, err = prob.solve(args.iters)
             if args.plot and case == args.cases[0] and c == args.stretch[0]:
