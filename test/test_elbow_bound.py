@@ -2,8 +2,9 @@
 
 On the first 0.3 s of X1 at 1 s (shipped weighted form, seed 1), the bound's knots hold the run's
 TCP points, stay within the joints' position bounds, within Qd_max Delta per knot and Qdd_max
-Delta^2 per second difference (from rest, q_0 fixed), and raise the elbow above the run's.
-The difference operators are checked against numpy.diff.
+Delta^2 per second difference (from rest, q_0 fixed), and raise the elbow above the run's;
+with --follow-request's rows the elbow rises no faster than the paper's request. The difference
+operators are checked against numpy.diff.
 """
 import importlib.util
 from pathlib import Path
@@ -87,15 +88,17 @@ def test_bound_raises_the_elbow(bound):
 def test_bound_that_follows_the_request_rises_no_faster(window, bound):
     """--follow-request: z_elb rises by at most eta(sigma_(k+1)) - eta(sigma_k) a knot.
 
-    Where the run itself rose faster, the bound may rise as fast as the run (the start is
-    feasible by construction); the linearisation leaves a second-order excess.
+    The run rises faster here and there, so its start breaks the elastic rows; the bound ends
+    within them, hence below the height z_0 + eta(sigma_k) an exact follower reaches.
     """
     sigma = window[4]
-    rise = np.diff(TimingLaw(1.0).eta(sigma))
-    kin, _, _, q_run, q, z_run, z_bound, err = _solve(window, rise)
+    eta = TimingLaw(1.0).eta(sigma)
+    kin, _, _, q_run, q, z_run, z_bound, err = _solve(window, np.diff(eta))
     assert err < 1e-6
     z = np.array([kin.elbow(qk)[2] for qk in q])
     z0 = np.array([kin.elbow(qk)[2] for qk in q_run])
-    assert np.all(np.diff(z) <= np.maximum(rise, np.diff(z0)) + 1e-5)
-    # measured: 1.1904 -> 1.1920 m, below the unbounded 1.2065 m
-    assert z_run + 5e-4 < z_bound < bound[6]
+    assert np.max(np.diff(z0) - np.diff(eta)) > 1e-4          # the run overshoots
+    assert np.all(np.diff(z) <= np.diff(eta) + 1e-6)
+    assert np.all(z <= z[0] + eta + 1e-5)
+    # measured: the run 1.1904 m, this bound 1.1885 m, the unbounded one 1.2065 m
+    assert z_bound < bound[6] - 0.01

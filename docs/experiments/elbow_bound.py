@@ -28,7 +28,10 @@ difference: 0.003 rad/s^2 at Delta = 5 ms).
 nominal second (Section IV; the elbow's own velocity, scaled by s as the TCP's): the elbow may
 not rise faster than asked, z_elb(q_(k+1)) - z_elb(q_k) <= eta(sigma_(k+1)) - eta(sigma_k) [m]
 (eta of (27), 1 m over the path). The bound is then that of a controller that meets the request
-wherever the path lets it and never overshoots it.
+wherever the path lets it and never overshoots it. The run itself rises faster here and there
+(w4's own move of the elbow), so these rows are elastic: a rise above the request is
+penalised by RISE_WEIGHT N in the program and the merit (no row's multiplier exceeds N), and
+the script prints the largest excess left.
 
 ``--stretch c`` holds the same TCP points with the wall time stretched by c (knots c Delta
 apart): the motion as a uniformly lower s would give it, s(t) / c.
@@ -55,6 +58,8 @@ MERIT_TASK = 1.0
 #: Trust regions of the last programs [rad], tried in turn: each keeps a step that lowers the
 #: largest path residual the last steps left (it falls as the square of the step).
 POLISH = (1e-2, 3e-3, 1e-3, 3e-4, 1e-4, 3e-5, 1e-5)
+#: The elastic request rows' weight, in multiples of the number of knots [-].
+RISE_WEIGHT = 10.0
 #: Largest distance of a step's TCP from the run's [m]; the next linear program corrects it.
 TASK_TOL = 1e-3
 #: First half-width of the trust region on each joint's step [rad].
@@ -89,6 +94,9 @@ class ElbowBound:
         self.rise = None if rise is None else np.asarray(rise, dtype=float)
         self.q = np.array(q_run, dtype=float)
         self.N, self.n = self.q.shape
+        #: weight of a rise above the request [m/m]: a rise at knot k raises every later knot,
+        #: so no multiplier of its row exceeds N; RISE_WEIGHT N makes the penalty exact
+        self.rise_weight = RISE_WEIGHT * self.N
         self.q_lo, self.q_hi = -np.asarray(q_lim, dtype=float), np.asarray(q_lim, dtype=float)
         self.D1 = _difference_rows(self.N, self.n, 1)
         self.D2 = _difference_rows(self.N, self.n, 2)
@@ -116,30 +124,46 @@ class ElbowBound:
         b_eq = (self.x[1:] - p[1:]).ravel()
         qf = q.ravel()
         v, a = self.D1 @ qf, self.D2 @ qf
-        rows = [self.D1, -self.D1, self.D2, -self.D2]
-        b_ub = [self.v_max - v, self.v_max + v, self.a_max - a, self.a_max + a]
-        if self.rise is not None:                    # gz_(k+1) dq_(k+1) - gz_k dq_k <= ...
+        A_ub = sparse.vstack([self.D1, -self.D1, self.D2, -self.D2], format='csr')
+        # the run itself may sit a hair outside its own knots' bounds: never ask more than that
+        b_ub = np.maximum(np.concatenate([self.v_max - v, self.v_max + v, self.a_max - a,
+                                          self.a_max + a]), 0.0)
+        lo = np.maximum(self.q_lo - q, -rho)
+        hi = np.minimum(self.q_hi - q, rho)
+        lo[0], hi[0] = 0.0, 0.0                       # q_0: the run's start
+        bounds = np.column_stack([np.minimum(lo, 0.0).ravel(), np.maximum(hi, 0.0).ravel()])
+        c = -gz.ravel()
+        if self.rise is not None:
+            # elastic: gz_(k+1) dq_(k+1) - gz_k dq_k - e_k <= rise_k - (z_(k+1) - z_k), e >= 0
             cols = np.arange(N * n).reshape(N, n)
             data = np.concatenate([-gz[:-1], gz[1:]], axis=1).ravel()
             col = np.concatenate([cols[:-1], cols[1:]], axis=1).ravel()
             row = np.repeat(np.arange(N - 1), 2 * n)
-            rows.append(sparse.csr_matrix((data, (row, col)), shape=(N - 1, N * n)))
-            b_ub.append(self.rise - np.diff(z))
-        A_ub = sparse.vstack(rows, format='csr')
-        b_ub = np.concatenate(b_ub)
-        lo = np.maximum(self.q_lo - q, -rho)
-        hi = np.minimum(self.q_hi - q, rho)
-        lo[0], hi[0] = 0.0, 0.0                       # q_0: the run's start
-        # the run itself may sit a hair outside its own knots' bounds: never ask more than that
-        b_ub = np.maximum(b_ub, 0.0)
-        bounds = np.column_stack([np.minimum(lo, 0.0).ravel(), np.maximum(hi, 0.0).ravel()])
-        res = linprog(-gz.ravel(), A_ub=A_ub, b_ub=b_ub, A_eq=A_eq, b_eq=b_eq, bounds=bounds,
+            R = sparse.hstack([sparse.csr_matrix((data, (row, col)), shape=(N - 1, N * n)),
+                               -sparse.identity(N - 1)], format='csr')
+            A_ub = sparse.vstack([sparse.hstack([A_ub, sparse.csr_matrix((A_ub.shape[0],
+                                                                          N - 1))]), R])
+            A_eq = sparse.hstack([A_eq, sparse.csr_matrix((A_eq.shape[0], N - 1))])
+            b_ub = np.concatenate([b_ub, self.rise - np.diff(z)])
+            bounds = np.vstack([bounds, np.column_stack([np.zeros(N - 1),
+                                                         np.full(N - 1, np.inf)])])
+            c = np.concatenate([c, np.full(N - 1, self.rise_weight)])
+        res = linprog(c, A_ub=A_ub, b_ub=b_ub, A_eq=A_eq, b_eq=b_eq, bounds=bounds,
                       method='highs')
-        return res.x.reshape(N, n) if res.status == 0 else None
+        return res.x[:N * n].reshape(N, n) if res.status == 0 else None
+
+    def excess(self, z) -> float:
+        """Largest rise of z_elb above the request's in a knot [m] (0 without a request)."""
+        if self.rise is None:
+            return 0.0
+        return float(max(0.0, np.max(np.diff(z) - self.rise)))
 
     def _merit(self, z, p):
-        """Return the merit, sum z - MERIT_TASK sum_k |p_k - x_k| [m]."""
-        return float(np.sum(z) - MERIT_TASK * np.sum(np.linalg.norm(p - self.x, axis=1)))
+        """Return sum z - MERIT_TASK sum_k |p_k - x_k| - rise_weight sum_k excess_k [m]."""
+        merit = np.sum(z) - MERIT_TASK * np.sum(np.linalg.norm(p - self.x, axis=1))
+        if self.rise is not None:
+            merit -= self.rise_weight * np.sum(np.maximum(np.diff(z) - self.rise, 0.0))
+        return float(merit)
 
     def solve(self, iters: int = 60):
         """Iterate from the run's joints; return (z_mean of the run, of the bound, residual)."""
@@ -168,7 +192,8 @@ class ElbowBound:
                 continue
             z_t, gz_t, p_t, J_t = self.evaluate(q + dq)
             if np.max(np.linalg.norm(p_t - self.x, axis=1)) < np.max(
-                    np.linalg.norm(p - self.x, axis=1)):
+                    np.linalg.norm(p - self.x, axis=1)) and self.excess(z_t) <= max(
+                    self.excess(z), 1e-9):
                 q, z, gz, p, J = q + dq, z_t, gz_t, p_t, J_t
         err = float(np.max(np.linalg.norm(p[1:] - self.x[1:], axis=1)))
         self.q = q
@@ -238,8 +263,10 @@ def main(argv=None) -> int:
                 np.savez(f'{args.save}_{case.replace(":", "_")}_c{c:g}.npz', t=r.log['t'][ks],
                          sigma=r.log['sigma'][ks], q_run=q_run, q_bound=prob.q, delta=c * step
                          * 0.001)
+            z_b_k = [kin.elbow(q)[2] for q in prob.q]
             print(f'{case:15s} {args.method:11s} {c:7.2f}  {z_run:9.4f}  {z_b:11.4f}  '
-                  f'{err:12.2e}  (metric {r.metrics["z_elb_mean"]:.4f})', flush=True)
+                  f'{err:12.2e}  (metric {r.metrics["z_elb_mean"]:.4f}, '
+                  f'excess {prob.excess(np.asarray(z_b_k)):.1e} m)', flush=True)
     return 0
 
 
