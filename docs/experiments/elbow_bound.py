@@ -200,22 +200,26 @@ class ElbowBound:
         return z_run, float(np.mean(z)), err
 
 
-def plot(file, case, local_log, run_log, t_bound, z_bound, method) -> None:
-    """Plot z_elb(t) of the local method, the run and the bound over the window sigma < T_tot."""
+def plot(file, case, local_log, run_log, t_bound, bounds, method) -> None:
+    """Plot z_elb(t) of the local method, the run and the bounds over the window sigma < T_tot.
+
+    bounds: ((label, z at the knots t_bound), ...).
+    """
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
     T = float(case.split(':')[1])
-    fig, ax = plt.subplots(figsize=(7.0, 3.6))
+    fig, ax = plt.subplots(figsize=(7.0, 3.8))
     for log, label, style in ((local_log, 'local method', 'C7'), (run_log, method, 'C0')):
         win = log['sigma'] < T
         z = log['elbow_z'][win]
         ax.plot(log['t'][win], z, style, label=f'{label} (mean {np.mean(z):.3f} m)')
-    ax.plot(t_bound, z_bound, 'C3--',
-            label=f'bound, same TCP motion (mean {np.mean(z_bound):.3f} m)')
+    for (label, z), style in zip(bounds, ('C3--', 'C1-.')):
+        ax.plot(t_bound, z, style, label=f'{label} (mean {np.mean(z):.3f} m)')
     ax.set_xlabel('t [s]')
     ax.set_ylabel('z_elb [m]')
-    ax.set_title(f'{case} (path:T_tot:seed), until sigma = T_tot')
+    ax.set_title(f'X1 at T_tot = {T:g} s, seed {case.split(":")[2]}, until sigma = T_tot: '
+                 "bounds with the run's TCP motion", fontsize=9)
     ax.grid(True, alpha=0.3)
     ax.legend(loc='lower right', fontsize=8)
     fig.tight_layout()
@@ -234,7 +238,7 @@ def main(argv=None) -> int:
     ap.add_argument('--follow-request', action='store_true',
                     help="the elbow may not rise faster than the paper's request")
     ap.add_argument('--save', help='write the knots (t, sigma, q_run, q_bound) to this .npz')
-    ap.add_argument('--plot', help='PNG of z_elb(t) of the first case: local, run, bound')
+    ap.add_argument('--plot', help='PNG of z_elb(t) of the first case: local, run, both bounds')
     args = ap.parse_args(argv)
     from predictive_ik import load_config
     from predictive_ik.robot.kinematics import default_kinematics
@@ -256,9 +260,19 @@ def main(argv=None) -> int:
             q_run = prob.q.copy()
             z_run, z_b, err = prob.solve(args.iters)
             if args.plot and case == args.cases[0] and c == args.stretch[0]:
+                # both bounds: the one asked and the other
+                other = ElbowBound(kin, q_run, r.log['tcp'][ks], rob.q_max, rob.qd_max,
+                                   rob.qdd_max, c * step * 0.001,
+                                   None if args.follow_request else
+                                   np.diff(TimingLaw(T).eta(r.log['sigma'][ks])))
+                other.solve(args.iters)
+                pair = sorted(((prob.rise is not None, prob.q), (other.rise is not None,
+                                                                 other.q)), key=lambda b: b[0])
+                labels = ('bound', "bound, never faster than the paper's request")
                 local = run(RunSpec(name, T, 'local', int(seed), formulation=args.formulation))
                 plot(args.plot, case, local.log, r.log, r.log['t'][ks],
-                     [kin.elbow(q)[2] for q in prob.q], args.method)
+                     [(lab, [kin.elbow(q)[2] for q in qb]) for lab, (_, qb) in
+                      zip(labels, pair)], args.method)
             if args.save:
                 np.savez(f'{args.save}_{case.replace(":", "_")}_c{c:g}.npz', t=r.log['t'][ks],
                          sigma=r.log['sigma'][ks], q_run=q_run, q_bound=prob.q, delta=c * step
