@@ -18,8 +18,8 @@ iterate, a box trust region on the step, halved when a step does not raise the m
 sum z - MERIT_TASK sum |p - x| or leaves the path by more than TASK_TOL. Each program's
 equality rows correct the residual the last step left; the last programs (trust regions
 POLISH) take it to the order of 1e-8 m, and the script prints it. It starts from the run's
-own joints (its TCP points are theirs), so its value is at least the run's; it is a local
-optimum, not a global one.
+own joints (its TCP points are theirs), so its value is at least the run's (without
+--follow-request, below); it is a local optimum, not a global one.
 Torque, the jerk bound and the rest after the path are left out: relaxations, so the bound can
 only be higher. HiGHS holds the rows to its feasibility tolerance, 1e-7 rad (of a second
 difference: 0.003 rad/s^2 at Delta = 5 ms).
@@ -33,15 +33,12 @@ wherever the path lets it and never overshoots it. The run itself rises faster h
 penalised by RISE_WEIGHT N in the program and the merit (no row's multiplier exceeds N), and
 the script prints the largest excess left.
 
-``--stretch c`` holds the same TCP points with the wall time stretched by c (knots c Delta
-apart): the motion as a uniformly lower s would give it, s(t) / c.
-
-    .venv/bin/python docs/experiments/elbow_bound.py X1:1:1 [X1:2:2 ...] [--stretch 1 1.2]
+    .venv/bin/python docs/experiments/elbow_bound.py X1:1:1 [X1:2:2 ...] [--follow-request]
         [--method shipped] [--formulation weighted] [--knot 0.005] [--plot FILE.png]
-        [--follow-request]
 
-A case is path:T_tot:seed (the paper's X1 or X2). Prints, per case and stretch, the run's
-z_elb,mean over its window (sigma < T_tot), the bound's, and the bound's largest task residual.
+A case is path:T_tot:seed (the paper's X1 or X2). Prints, per case, the run's z_elb,mean over
+its window (sigma < T_tot) at the knots, the bound's, the bound's largest task residual and
+(--follow-request) its largest rise above the request.
 """
 import argparse
 import sys
@@ -233,11 +230,10 @@ def main(argv=None) -> int:
     ap.add_argument('--method', default='shipped', help='the run whose TCP motion is held')
     ap.add_argument('--formulation', default='weighted', help='weighted (shipped) | hierarchical')
     ap.add_argument('--knot', type=float, default=0.005, help='knot spacing Delta [s]')
-    ap.add_argument('--stretch', type=float, nargs='+', default=[1.0])
     ap.add_argument('--iters', type=int, default=60)
     ap.add_argument('--follow-request', action='store_true',
                     help="the elbow may not rise faster than the paper's request")
-    ap.add_argument('--save', help='write the knots (t, sigma, q_run, q_bound) to this .npz')
+    ap.add_argument('--save', help='write the knots (t, sigma, q_run, q_bound) to FILE_case.npz')
     ap.add_argument('--plot', help='PNG of z_elb(t) of the first case: local, run, both bounds')
     args = ap.parse_args(argv)
     from predictive_ik import load_config
@@ -245,42 +241,38 @@ def main(argv=None) -> int:
     cfg = load_config()
     kin = default_kinematics(cfg)
     rob = cfg.robot
-    print('case            method      stretch  z_run [m]  z_bound [m]  residual [m]')
+    period = cfg.ik.period
+    step = max(1, int(round(args.knot / period)))
+    print('case            method      z_run [m]  z_bound [m]  residual [m]')
     for case in args.cases:
         name, t_tot, seed = case.split(':')
         r = run(RunSpec(name, float(t_tot), args.method, int(seed), formulation=args.formulation))
         T = float(r.spec.t_tot)
-        win = np.flatnonzero(r.log['sigma'] < T)
-        step = max(1, int(round(args.knot / 0.001)))
-        ks = win[::step]
-        rise = np.diff(TimingLaw(T).eta(r.log['sigma'][ks])) if args.follow_request else None
-        for c in args.stretch:
-            prob = ElbowBound(kin, r.log['q'][ks], r.log['tcp'][ks], rob.q_max, rob.qd_max,
-                              rob.qdd_max, c * step * 0.001, rise)
-            q_run = prob.q.copy()
-            z_run, z_b, err = prob.solve(args.iters)
-            if args.plot and case == args.cases[0] and c == args.stretch[0]:
-                # both bounds: the one asked and the other
-                other = ElbowBound(kin, q_run, r.log['tcp'][ks], rob.q_max, rob.qd_max,
-                                   rob.qdd_max, c * step * 0.001,
-                                   None if args.follow_request else
-                                   np.diff(TimingLaw(T).eta(r.log['sigma'][ks])))
-                other.solve(args.iters)
-                pair = sorted(((prob.rise is not None, prob.q), (other.rise is not None,
-                                                                 other.q)), key=lambda b: b[0])
-                labels = ('bound', "bound, never faster than the paper's request")
-                local = run(RunSpec(name, T, 'local', int(seed), formulation=args.formulation))
-                plot(args.plot, case, local.log, r.log, r.log['t'][ks],
-                     [(lab, [kin.elbow(q)[2] for q in qb]) for lab, (_, qb) in
-                      zip(labels, pair)], args.method)
-            if args.save:
-                np.savez(f'{args.save}_{case.replace(":", "_")}_c{c:g}.npz', t=r.log['t'][ks],
-                         sigma=r.log['sigma'][ks], q_run=q_run, q_bound=prob.q, delta=c * step
-                         * 0.001)
-            z_b_k = [kin.elbow(q)[2] for q in prob.q]
-            print(f'{case:15s} {args.method:11s} {c:7.2f}  {z_run:9.4f}  {z_b:11.4f}  '
-                  f'{err:12.2e}  (metric {r.metrics["z_elb_mean"]:.4f}, '
-                  f'excess {prob.excess(np.asarray(z_b_k)):.1e} m)', flush=True)
+        ks = np.flatnonzero(r.log['sigma'] < T)[::step]
+        sigma, q_run, x = r.log['sigma'][ks], r.log['q'][ks], r.log['tcp'][ks]
+
+        def bound(follow: bool) -> ElbowBound:
+            rise = np.diff(TimingLaw(T).eta(sigma)) if follow else None
+            return ElbowBound(kin, q_run, x, rob.q_max, rob.qd_max, rob.qdd_max, step * period,
+                              rise)
+
+        prob = bound(args.follow_request)
+        z_run, z_b, err = prob.solve(args.iters)
+        excess = prob.excess(np.array([kin.elbow(q)[2] for q in prob.q]))
+        print(f'{case:15s} {args.method:11s} {z_run:9.4f}  {z_b:11.4f}  {err:12.2e}  '
+              f'(metric {r.metrics["z_elb_mean"]:.4f}, excess {excess:.1e} m)', flush=True)
+        if args.save:
+            np.savez(f'{args.save}_{case.replace(":", "_")}.npz', t=r.log['t'][ks], sigma=sigma,
+                     q_run=q_run, q_bound=prob.q, delta=step * period)
+        if args.plot and case == args.cases[0]:
+            other = bound(not args.follow_request)      # both bounds: the one asked, the other
+            other.solve(args.iters)
+            free, follow = (other, prob) if args.follow_request else (prob, other)
+            local = run(RunSpec(name, T, 'local', int(seed), formulation=args.formulation))
+            plot(args.plot, case, local.log, r.log, r.log['t'][ks],
+                 [('bound', [kin.elbow(q)[2] for q in free.q]),
+                  ("bound, never faster than the paper's request",
+                   [kin.elbow(q)[2] for q in follow.q])], args.method)
     return 0
 
 
