@@ -43,7 +43,8 @@ def window():
 def _solve(window, rise=None):
     cfg, kin, q_run, x, _ = window
     rob = cfg.robot
-    prob = _module().ElbowBound(kin, q_run, x, rob.q_max, rob.qd_max, rob.qdd_max, 0.005, rise)
+    prob = _module().ElbowBound(kin, q_run, x, rob.q_min, rob.q_max, rob.qd_max, rob.qdd_max,
+                                0.005, rise)
     z_run, z_bound, err = prob.solve(iters=25)
     return kin, rob, x, q_run, prob.q, z_run, z_bound, err
 
@@ -70,7 +71,7 @@ def test_bound_holds_the_tcp_and_the_limits(bound):
     tcp = np.array([kin.tcp(qk) for qk in q])
     assert np.max(np.linalg.norm(tcp - x, axis=1)) == pytest.approx(err)
     assert err < 1e-6
-    assert np.all(np.abs(q) <= np.asarray(rob.q_max) + ROUND)
+    assert np.all((q >= rob.q_min - ROUND) & (q <= rob.q_max + ROUND))
     v = np.diff(q, axis=0)
     assert np.all(np.abs(v) <= np.asarray(rob.qd_max) * 0.005 + ROUND)
     a = np.diff(np.vstack([q[:1], q]), 2, axis=0)

@@ -85,8 +85,11 @@ def _difference_rows(N: int, n: int, order: int) -> sparse.csr_matrix:
 class ElbowBound:
     """The problem of the module doc for one run's knots (q_run: (N, n), x: (N, 3))."""
 
-    def __init__(self, kin, q_run, x, q_lim, qd_lim, qdd_lim, delta, rise=None):
-        """rise: (N - 1,) the largest rise of z_elb per knot [m], or None (unbounded)."""
+    def __init__(self, kin, q_run, x, q_min, q_max, qd_max, qdd_max, delta, rise=None):
+        """Bounds as RobotConfig's (velocity and acceleration symmetric) [rad, rad/s, rad/s^2].
+
+        rise: (N - 1,) the largest rise of z_elb per knot [m], or None (unbounded).
+        """
         self.kin, self.x = kin, np.asarray(x, dtype=float)
         self.rise = None if rise is None else np.asarray(rise, dtype=float)
         self.q = np.array(q_run, dtype=float)
@@ -94,11 +97,11 @@ class ElbowBound:
         #: weight of a rise above the request [m/m]: a rise at knot k raises every later knot,
         #: so no multiplier of its row exceeds N; RISE_WEIGHT N makes the penalty exact
         self.rise_weight = RISE_WEIGHT * self.N
-        self.q_lo, self.q_hi = -np.asarray(q_lim, dtype=float), np.asarray(q_lim, dtype=float)
+        self.q_lo, self.q_hi = np.asarray(q_min, dtype=float), np.asarray(q_max, dtype=float)
         self.D1 = _difference_rows(self.N, self.n, 1)
         self.D2 = _difference_rows(self.N, self.n, 2)
-        self.v_max = np.tile(np.asarray(qd_lim, dtype=float) * delta, self.N - 1)
-        self.a_max = np.tile(np.asarray(qdd_lim, dtype=float) * delta ** 2, self.N - 1)
+        self.v_max = np.tile(np.asarray(qd_max, dtype=float) * delta, self.N - 1)
+        self.a_max = np.tile(np.asarray(qdd_max, dtype=float) * delta ** 2, self.N - 1)
 
     def evaluate(self, q):
         """Return (z (N,), dz/dq (N, n), p (N, 3), dp/dq (N, 3, n)) at the knots q."""
@@ -149,18 +152,24 @@ class ElbowBound:
                       method='highs')
         return res.x[:N * n].reshape(N, n) if res.status == 0 else None
 
+    def _over(self, z) -> np.ndarray:
+        """Each knot's rise of z_elb above the request's [m] (zeros without a request)."""
+        if self.rise is None:
+            return np.zeros(self.N - 1)
+        return np.maximum(np.diff(z) - self.rise, 0.0)
+
     def excess(self, z) -> float:
         """Largest rise of z_elb above the request's in a knot [m] (0 without a request)."""
-        if self.rise is None:
-            return 0.0
-        return float(max(0.0, np.max(np.diff(z) - self.rise)))
+        return float(np.max(self._over(z)))
+
+    def residual(self, p) -> float:
+        """Largest distance of the knots' TCP p from the run's x [m]."""
+        return float(np.max(np.linalg.norm(p - self.x, axis=1)))
 
     def _merit(self, z, p):
         """Return sum z - MERIT_TASK sum_k |p_k - x_k| - rise_weight sum_k excess_k [m]."""
-        merit = np.sum(z) - MERIT_TASK * np.sum(np.linalg.norm(p - self.x, axis=1))
-        if self.rise is not None:
-            merit -= self.rise_weight * np.sum(np.maximum(np.diff(z) - self.rise, 0.0))
-        return float(merit)
+        return float(np.sum(z) - MERIT_TASK * np.sum(np.linalg.norm(p - self.x, axis=1))
+                     - self.rise_weight * np.sum(self._over(z)))
 
     def solve(self, iters: int = 60):
         """Iterate from the run's joints; return (z_mean of the run, of the bound, residual)."""
@@ -177,8 +186,7 @@ class ElbowBound:
                 continue
             trial = q + dq
             z_t, gz_t, p_t, J_t = self.evaluate(trial)
-            err_t = np.linalg.norm(p_t[1:] - self.x[1:], axis=1)
-            if self._merit(z_t, p_t) > self._merit(z, p) and np.max(err_t) <= TASK_TOL:
+            if self._merit(z_t, p_t) > self._merit(z, p) and self.residual(p_t) <= TASK_TOL:
                 q, z, gz, p, J = trial, z_t, gz_t, p_t, J_t
                 rho = min(2.0 * rho, 0.5)
             else:
@@ -188,13 +196,11 @@ class ElbowBound:
             if dq is None:
                 continue
             z_t, gz_t, p_t, J_t = self.evaluate(q + dq)
-            if np.max(np.linalg.norm(p_t - self.x, axis=1)) < np.max(
-                    np.linalg.norm(p - self.x, axis=1)) and self.excess(z_t) <= max(
-                    self.excess(z), 1e-9):
+            if self.residual(p_t) < self.residual(p) and \
+                    self.excess(z_t) <= max(self.excess(z), 1e-9):
                 q, z, gz, p, J = q + dq, z_t, gz_t, p_t, J_t
-        err = float(np.max(np.linalg.norm(p[1:] - self.x[1:], axis=1)))
         self.q = q
-        return z_run, float(np.mean(z)), err
+        return z_run, float(np.mean(z)), self.residual(p)
 
 
 def plot(file, case, local_log, run_log, t_bound, bounds, method) -> None:
@@ -253,8 +259,8 @@ def main(argv=None) -> int:
 
         def bound(follow: bool) -> ElbowBound:
             rise = np.diff(TimingLaw(T).eta(sigma)) if follow else None
-            return ElbowBound(kin, q_run, x, rob.q_max, rob.qd_max, rob.qdd_max, step * period,
-                              rise)
+            return ElbowBound(kin, q_run, x, rob.q_min, rob.q_max, rob.qd_max, rob.qdd_max,
+                              step * period, rise)
 
         prob = bound(args.follow_request)
         z_run, z_b, err = prob.solve(args.iters)
