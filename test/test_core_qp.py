@@ -98,6 +98,45 @@ def test_rows_match_brute_force_prediction(order):
         np.testing.assert_allclose(lhs_minus_rhs, direct, atol=1e-10)
 
 
+@pytest.mark.parametrize('order', [1, 2, 3])
+def test_joint_range_rows_pull_to_mid_range_at_the_paths_rate(order):
+    """w3 of joint_range: qd(tau_i) - rate_i (q_mid - L_0 z0(tau_i)), against brute force."""
+    rng = np.random.default_rng(10 + order)
+    qp = make_qp(order=order, secondary='joint_range')
+    z, J, v, ec, Je, rate = tick_data(rng, qp)
+    qp.update(z, J, v, ec, Je, rate)
+    x = rng.normal(size=qp.nv)
+    u = x[:qp.nu].reshape(qp.c, N)
+    states = brute_force_states(order, z, u, qp.h.tau)
+    qd = states[:, :, 1] if order >= 2 else u
+    mid = 0.5 * (LIMITS.upper[0] + LIMITS.lower[0])
+    free_q = qp.h.Ls[0] @ z.T
+    np.testing.assert_allclose((qp.A3 @ x - qp.b3).reshape(qp.p, N),
+                               qd - rate[:, None] * (mid - free_q), atol=1e-10)
+
+
+@pytest.mark.parametrize('frees_task', [False, True])
+@pytest.mark.parametrize('order', [2, 3])
+def test_minimum_norm_rows_are_w4s_velocity_rows(order, frees_task):
+    """w3 of minimum_norm (r >= 2): the joint velocity beyond w4's target, at unit weight."""
+    rng = np.random.default_rng(20 + order)
+    h = make_horizon(order, parabolic_instants(3, 0.1, T))
+    qp = PredictiveQP(h, LIMITS, 3, 'minimum_norm', frees_task=frees_task)
+    z, J, v, ec, Je, rate = tick_data(rng, qp)
+    qp.update(z, J, v, ec, Je, rate)
+    x = rng.normal(size=qp.nv)
+    u = x[:qp.nu].reshape(qp.c, N)
+    qd = brute_force_states(order, z, u, qp.h.tau)[:, :, 1]
+    vel = slice(qp._vel_rows.start, qp._vel_rows.stop)
+    w4 = (qp.A4[vel] @ x - qp.b4[vel]) / qp._sqrt_vel
+    np.testing.assert_allclose(qp.A3 @ x - qp.b3, w4, atol=1e-10)
+    target = np.zeros((qp.p, N))
+    if qp.frees_task:                  # J^+ (s_plan v + K e_c), s_plan = 1
+        for i in range(qp.p):
+            target[i] = np.linalg.pinv(J[i]) @ (v[i] + ec)
+    np.testing.assert_allclose((qp.A3 @ x - qp.b3).reshape(qp.p, N), qd - target, atol=1e-9)
+
+
 def test_affine_bounds_equal_direct_evaluation():
     rng = np.random.default_rng(3)
     for order in (1, 2, 3):

@@ -157,7 +157,7 @@ class SparseForm:
         if qp.secondary == 'elbow_height':
             state_block(lv['secondary'], 1, np.arange(p))
         elif qp.secondary == 'joint_range':
-            state_block(lv['secondary'], 0, np.repeat(np.arange(p), n))
+            state_block(lv['secondary'], 1, np.repeat(np.arange(p), n))
         if r >= 2:
             vel = qp._vel_rows                           # w4's qd(tau) rows
             state_block(slice(lv['smoothing'].start + vel.start,

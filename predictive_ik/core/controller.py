@@ -503,10 +503,10 @@ class PredictiveIK:
             kernels.predicted_correction(self._ec, gain, self._tau,
                                          self._xd_des[0], self.cmd.s, kin.J[0], self.z[:, 1],
                                          self._ec_tau)
-        if self.cfg.secondary_task == 'elbow_height':
-            # |x'| = L |d eta / d sigma| for an arc-length path: the paper's elbow rate; like
-            # x', it is per nominal second: scaled by the planned s_i, so that the arm stops
-            # moving in the null space when the timing law stops
+        if self.cfg.secondary_task in ('elbow_height', 'joint_range'):
+            # |x'| = L |d eta / d sigma| for an arc-length path: the paper's elbow rate (and
+            # the mid-range pull's); like x', it is per nominal second: scaled by the planned
+            # s_i, so that the arm stops moving in the null space when the timing law stops
             kernels.elbow_rate(self._xd_des, self._s_plan, self._inv_length, self._elbow_rate)
 
     def _solve(self, measured_tcp) -> bool:

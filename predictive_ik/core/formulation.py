@@ -146,11 +146,22 @@ class PredictiveQP:
             self.A3 = np.zeros((p, self.nv))
             self.b3 = np.zeros(p)
         elif secondary == 'joint_range':
+            # qd(tau_i) = rate_i (q_mid - q_free(tau_i)): a pull to mid-range at the path's own
+            # rate |d eta / d sigma| s_i, as the elbow's request (update), so that it moves
+            # the joints at most part of the way over the path and ends with it
             self.A3 = np.zeros((p * n, self.nv))
-            self.A3[:, :self.nu] = np.kron(self.Fs[0], eye)
+            self.A3[:, :self.nu] = np.kron(self.F1s, eye)
             self.b3 = np.zeros(p * n)
             self._mid = 0.5 * (limits.upper[0] + limits.lower[0])
-        elif secondary == 'minimum_norm':
+            self._rate_col = np.zeros((p, 1))
+            self._rate_flat = self._rate_col.reshape(p)
+        elif secondary == 'minimum_norm' and r >= 2:
+            # ||qd(tau) - qd_t(tau)||^2: the joints' velocity beyond the task's least-norm one,
+            # w4's target (update); an input norm ||u||^2 would leave self-motion undamped
+            self.A3 = np.zeros((p * n, self.nv))
+            self.A3[:, :self.nu] = np.kron(self.F1s, eye)
+            self.b3 = np.zeros(p * n)
+        elif secondary == 'minimum_norm':             # r = 1: the inputs are the velocities
             self.A3 = np.zeros((self.nu, self.nv))
             self.A3[:, :self.nu] = np.eye(self.nu)
             self.b3 = np.zeros(self.nu)
@@ -292,6 +303,10 @@ class PredictiveQP:
         self._sqrt_vel = np.sqrt(self._vel_share)
         if self.secondary == 'joint_range':
             self._b3v = self.b3.reshape(p, n)
+        #: minimum_norm (r >= 2): b3 = w4's velocity targets / sqrt(VELOCITY_SHARE) each tick
+        self._b3_from_w4 = None
+        if self.secondary == 'minimum_norm' and self.r >= 2:
+            self._b3_from_w4 = self.b[self._vel_row0:self._vel_row0 + p * n]
         self._row_w = np.zeros(self.R.shape[0])
         self._row_w_col = self._row_w[:, None]
         self._n_varying = self.level_rows['secondary'].stop    # rows of w1..w3
@@ -359,7 +374,8 @@ class PredictiveQP:
             v: (p, m) desired task velocities x'(sigma0 + tau_i) [m/s].
             e_c_gain: (m,) CLIK term K e_c of (19), or (p, m) one per instant [m/s].
             Je_z: (p, n) elbow-height Jacobian rows at q_hat(tau_i) (elbow_height only).
-            elbow_rate: (p,) desired elbow z velocity |d eta / d sigma| (elbow_height only).
+            elbow_rate: (p,) the path's rate |d eta / d sigma| s_i [1/s]: the desired elbow z
+                velocity [m/s] (elbow_height), the mid-range pull's rate (joint_range).
             s_plan: (p,) the last plan's s_i, which scale the task's velocity in the cap of
                 the elbow's move (None: 1).
         """
@@ -374,9 +390,15 @@ class PredictiveQP:
                                self._vel_row0, self._sqrt_vel, self.nu, self._neg_qd_free,
                                self.damps_elbow, self._qd_max, self._null_elbow,
                                s_plan, self._qd_brake, self.frees_task, self._elbow_work)
+        if self._b3_from_w4 is not None:
+            np.multiply(self._b3_from_w4, 1.0 / self._sqrt_vel, out=self.b3)
         if self.secondary == 'joint_range':
             np.matmul(self.Ls[0], z0.T, out=self._free[0])
+            np.matmul(self.Ls[1], z0.T, out=self._free[1])
             np.subtract(self._mid, self._free[0], out=self._b3v)
+            np.copyto(self._rate_flat, elbow_rate)
+            np.multiply(self._b3v, self._rate_col, out=self._b3v)
+            np.subtract(self._b3v, self._free[1], out=self._b3v)
         # bounds of (22) and (26): affine in z0
         kernels.affine_bounds(self._Gl_mat, self._cl_flat, self._Gu_mat, self._cu_flat,
                               z0.reshape(-1), self._l_flat, self._u_flat)
