@@ -2,7 +2,10 @@
 
 The residual rows and the bounds are checked against brute-force prediction in test_core_qp.py.
 """
+import dataclasses
+
 import numpy as np
+import pytest
 
 from predictive_ik import load_config
 from predictive_ik.core import kernels
@@ -120,7 +123,8 @@ def test_advance_integrates_clips_and_measures_the_limit_excess():
     assert excess > 1e-4
 
 
-def test_the_tick_keeps_no_memory_and_allocates_little():
+@pytest.mark.parametrize('secondary', ['elbow_height', 'joint_range', 'minimum_norm'])
+def test_the_tick_keeps_no_memory_and_allocates_little(secondary):
     """After warm-up, 500 ticks of X1: no traced memory kept; transient peak < 16 kB.
 
     What a tick still allocates are small Python objects: DAQP's result arrays, pinocchio's
@@ -134,7 +138,8 @@ def test_the_tick_keeps_no_memory_and_allocates_little():
     from predictive_ik.robot.kinematics import default_kinematics
     from predictive_ik.robot.static_ik import static_ik
     kin = default_kinematics(CFG)
-    ctl = make_controller(kin, CFG.robot, CFG.ik, CFG.solver)
+    ik = dataclasses.replace(CFG.ik, secondary_task=secondary)
+    ctl = make_controller(kin, CFG.robot, ik, CFG.solver)
     ctl.start(Trajectory(path_x1(), 2.0), static_ik(kin, CFG.robot, path_x1().start))
     for _ in range(200):
         ctl.step()

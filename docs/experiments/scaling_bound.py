@@ -328,8 +328,8 @@ def plot(file, case, log, bounds) -> None:
     ax.set_xlabel('nominal time sigma [s]')
     ax.set_ylabel('s = d sigma / dt')
     ax.set_ylim(0.0, 1.05)
-    ax.set_title(f'{name} at T_tot = {T:g} s, seed {seed}: the timing law of the run and of '
-                 'the offline bound (path held exactly)', fontsize=9)
+    ax.set_title(f'{name} at T_tot = {T:g} s, seed {seed}: the timing law of the shipped run '
+                 'and of the offline bound (path held exactly)', fontsize=9)
     ax.grid(True, alpha=0.3)
     ax.legend(loc='lower right', fontsize=8)
     fig.tight_layout()
@@ -346,8 +346,7 @@ def main(argv=None) -> int:
     ap.add_argument('--iters', type=int, default=60)
     ap.add_argument('--tol', type=float, default=0.0, help='|p - x(sigma)| allowed [m]')
     ap.add_argument('--torque', action='store_true', help="the URDF's effort limits too")
-    ap.add_argument('--plot', help='PNG of s over sigma of the first case: the run and the '
-                    'bound, and the bound with the effort limits too (without --torque)')
+    ap.add_argument('--plot', help='PNG of s over sigma of the first case: the run, the bound')
     args = ap.parse_args(argv)
     from predictive_ik import load_config
     from predictive_ik.robot.kinematics import default_kinematics
@@ -370,13 +369,8 @@ def main(argv=None) -> int:
               f'{T / t_b:5.3f}  {rep["path_error"]:11.2e}  {rep["acceleration"]:7.4f}  '
               f'{rep["velocity"]:6.4f}  {rep["torque"]:13.4f}', flush=True)
         if args.plot and case == args.cases[0]:
-            bounds = [('bound, effort limits too' if args.torque else 'bound', prob)]
-            if not args.torque:
-                other = ScalingBound(kin, traj, sigma, q, h, cfg.robot, args.tol,
-                                     np.asarray(kin.effort_limit, dtype=float))
-                other.solve(args.iters)
-                bounds.append(('bound, effort limits too', other))
-            plot(args.plot, case, r.log, bounds)
+            plot(args.plot, case, r.log,
+                 [('bound, effort limits too' if args.torque else 'bound', prob)])
     return 0
 
 
