@@ -328,8 +328,8 @@ def plot(file, case, log, bounds) -> None:
     ax.set_xlabel('nominal time sigma [s]')
     ax.set_ylabel('s = d sigma / dt')
     ax.set_ylim(0.0, 1.05)
-    ax.set_title(f'{name} at T_tot = {T:g} s, seed {seed}: the timing law of the shipped run '
-                 'and of the offline bound (path held exactly)', fontsize=9)
+    ax.set_title(f'{name} at T_tot = {T:g} s, seed {seed}: s of the run and of the offline '
+                 'bound (path held exactly)', fontsize=9)
     ax.grid(True, alpha=0.3)
     ax.legend(loc='lower right', fontsize=8)
     fig.tight_layout()
