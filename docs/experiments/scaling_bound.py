@@ -22,9 +22,11 @@ by sequential linear programming (HiGHS through scipy), as docs/experiments/elbo
 p, a and the torque linearised about the last iterate (M and the bias held at it), a trust
 region on the step (rho rad on each joint, rho h_k on each step), halved when a step does not
 lower the merit t_reach + VIOLATION_WEIGHT sum(violations) (the path's beyond tol over
-TASK_TOL, the acceleration's and torque's over their bounds) or leaves the path by more than
-TASK_TOL. The path rows are elastic, so every program is feasible from the last iterate. It
-starts from the run's own motion, interpolated at the knots.
+TASK_TOL, the velocity's, acceleration's and torque's over their bounds) or leaves the path by
+more than TASK_TOL. Each step is projected back onto the path (Gauss-Newton, knot by knot)
+before it is judged, and the last programs (POLISH) correct what the linearisation left. The
+path rows are elastic, so every program is feasible from the last iterate. It starts from the
+run's own motion, interpolated at the knots.
 
 s_mean over the paper's window (sigma < T_tot) is sum_k s_k T / (N_w T) = T_tot / t_reach. The
 bound is a local optimum: a motion that reaches it exists (its residual path error and limit
@@ -255,7 +257,7 @@ class ScalingBound:
         q_t, r_t, J_t = self.project(q + out[0])
         return q_t, np.maximum(h + out[1], self.dsigma), r_t, J_t
 
-    def solve(self, iters: int = 60):
+    def solve(self, iters: int = 250):
         """Iterate from the first guess; return (t_reach of the first guess, of the bound)."""
         h = self.h.copy()
         t0 = float(np.sum(h))
@@ -343,7 +345,7 @@ def main(argv=None) -> int:
     ap.add_argument('--method', default='shipped', help='the run the search starts from')
     ap.add_argument('--formulation', default='weighted', help='weighted (shipped) | hierarchical')
     ap.add_argument('--knots', type=int, default=400, help='knots N over sigma in [0, T_tot]')
-    ap.add_argument('--iters', type=int, default=60)
+    ap.add_argument('--iters', type=int, default=250)
     ap.add_argument('--tol', type=float, default=0.0, help='|p - x(sigma)| allowed [m]')
     ap.add_argument('--torque', action='store_true', help="the URDF's effort limits too")
     ap.add_argument('--plot', help='PNG of s over sigma of the first case: the run, the bound')
