@@ -6,17 +6,14 @@ the sparse optimum's (u, s) equals the condensed optimum (DAQP on both; a KKT ce
 sparse optimum; OSQP at 1e-9 on the sparse form as a second solver where it converges).
 """
 import dataclasses
-import importlib.util
-from pathlib import Path
 
 import numpy as np
 import pytest
+from script_loader import load_script
 
 from predictive_ik.core.certificate import kkt_certificate
 from predictive_ik.core.qp import DaqpBackend, OsqpBackend
 
-SCRIPT = (Path(__file__).resolve().parents[1] / 'docs' / 'experiments'
-          / 'benchmark_formulations.py')
 #: (u, s) of the two optima agree to this (the brief's accuracy) [rad/s^2, -]
 OPTIMUM_TOL = 1e-6
 #: the exact solution on the optimum's active set lies this close to it (measured 3.1e-5)
@@ -27,9 +24,7 @@ EXACT_TOL = 1e-9
 
 @pytest.fixture(scope='module')
 def case():
-    spec = importlib.util.spec_from_file_location('benchmark_formulations', SCRIPT)
-    bf = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(bf)
+    bf = load_script('docs/experiments/benchmark_formulations.py')
     cfg, ctl, snaps = bf.make_case(ticks=103, start=100)
     return bf, cfg, ctl, snaps
 

@@ -6,18 +6,15 @@ Delta^2 per second difference (from rest, q_0 fixed), and raise the elbow above 
 with --follow-request's rows the elbow rises no faster than the paper's request. The difference
 operators are checked against numpy.diff.
 """
-import importlib.util
-from pathlib import Path
-
 import numpy as np
 import pytest
+from script_loader import load_script
 
 from predictive_ik import load_config
 from predictive_ik.evaluation.experiment import run, RunSpec
 from predictive_ik.paths.timing import TimingLaw
 from predictive_ik.robot.kinematics import default_kinematics
 
-SCRIPT = Path(__file__).resolve().parents[1] / 'docs' / 'experiments' / 'elbow_bound.py'
 #: knots of the test window (5 ms apart: 0.3 s)
 KNOTS = 60
 #: HiGHS' primal feasibility tolerance on the programs' rows [rad] (measured excess 7.9e-8 rad
@@ -26,10 +23,7 @@ ROUND = 1e-7
 
 
 def _module():
-    spec = importlib.util.spec_from_file_location('elbow_bound', SCRIPT)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return load_script('docs/experiments/elbow_bound.py')
 
 
 @pytest.fixture(scope='module')

@@ -1,9 +1,7 @@
 """Issue 13's acceptance driver: the runs it builds, its verdict, one short run end to end."""
-import importlib.util
-
 import pytest
+from script_loader import load_script
 
-from predictive_ik.config import PACKAGE_DIR
 from predictive_ik.evaluation.pathset import (failed_levels, line, pathset_specs, report,
                                               select_cases, Selection, verdict)
 
@@ -69,10 +67,7 @@ def test_report_lines_and_counts():
 
 
 def test_script_end_to_end(tmp_path, capsys):
-    spec = importlib.util.spec_from_file_location(
-        'evaluate_pathset', PACKAGE_DIR.parent / 'scripts' / 'evaluate_pathset.py')
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
+    mod = load_script('scripts/evaluate_pathset.py')
     out = tmp_path / 'ps'
     rc = mod.main(['--paths', 'line', '--ttot', '2', '--formulations', 'weighted',
                    '--t-max', '0.2', '--out', str(out), '--ik', 'clik_gain=150'])

@@ -1,12 +1,11 @@
 """The evaluation's path set config/path_set.yaml: it parses, holds its shapes, is reachable."""
-import importlib.util
-
 import numpy as np
 import pytest
+from script_loader import load_script
 import yaml
 
 from predictive_ik import load_config
-from predictive_ik.config import config_file, PACKAGE_DIR
+from predictive_ik.config import config_file
 from predictive_ik.evaluation.experiment import (load_eval_path_file, PERTURBATIONS,
                                                  perturbed_case)
 from predictive_ik.evaluation.pathset import path_set_file
@@ -27,11 +26,7 @@ def cases():
 
 
 def _generator():
-    spec = importlib.util.spec_from_file_location(
-        'make_path_set', PACKAGE_DIR.parent / 'scripts' / 'make_path_set.py')
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return load_script('scripts/make_path_set.py')
 
 
 def test_file_is_the_generators_output():

@@ -6,18 +6,15 @@ gives the run's s_mean, and the bound's knots keep the TCP on x(sigma_k), every 
 position, velocity and acceleration bounds (from rest, q_0 fixed), s <= 1, and take the window
 in less wall time than the run (measured: 0.2436 s against 0.2453 s in 15 programs).
 """
-import importlib.util
-from pathlib import Path
-
 import numpy as np
 import pytest
+from script_loader import load_script
 
 from predictive_ik import load_config
 from predictive_ik.evaluation.experiment import resolve_path, run, RunSpec
 from predictive_ik.paths import Trajectory
 from predictive_ik.robot.kinematics import default_kinematics
 
-SCRIPT = Path(__file__).resolve().parents[1] / 'docs' / 'experiments' / 'scaling_bound.py'
 #: the test window [s of nominal time] and its knots
 WINDOW, KNOTS = 0.2, 51
 #: X2's nominal duration in the test [s]
@@ -27,10 +24,7 @@ ROUND = 1e-6
 
 
 def _module():
-    spec = importlib.util.spec_from_file_location('scaling_bound', SCRIPT)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return load_script('docs/experiments/scaling_bound.py')
 
 
 @pytest.fixture(scope='module')

@@ -86,6 +86,14 @@ class ScalingBound:
         self.qd_max = np.asarray(robot.qd_max, dtype=float)
         self.qdd_max = np.asarray(robot.qdd_max, dtype=float)
         self.tau_max = None if tau_max is None else np.asarray(tau_max, dtype=float)
+        # the programs' constant parts: q_(k+1) - q_k, Qd_max h_k, the bounds knot by knot
+        N, n = self.N, self.n
+        band = sparse.diags([-np.ones(N - 1), np.ones(N - 1)], [0, 1], shape=(N - 1, N))
+        self._D1 = sparse.kron(band, sparse.identity(n), format='csr')
+        self._Hq = sparse.kron(sparse.identity(N - 1), self.qd_max.reshape(n, 1), format='csr')
+        self._qd_tile = np.tile(self.qd_max, N - 1)
+        self._qdd_tile = np.tile(self.qdd_max, N - 1)
+        self._tau_tile = None if tau_max is None else np.tile(self.tau_max, N - 1)
 
     # -- the motion's quantities -------------------------------------------------------------
     def velocities(self, q, h) -> np.ndarray:
@@ -194,23 +202,18 @@ class ScalingBound:
         rows, rhs = [P, -P], [self.eps - rr, self.eps + rr]
         ze = sparse.csr_matrix(((N - 1) * n, 2 * m))
         # velocity rows: +-(q_(k+1) - q_k) - Qd_max h_k <= 0 (linear, exact)
-        band = sparse.diags([-np.ones(N - 1), np.ones(N - 1)], [0, 1], shape=(N - 1, N))
-        D1 = sparse.kron(band, sparse.identity(n), format='csr')
-        Hq = sparse.kron(sparse.identity(N - 1), self.qd_max.reshape(n, 1), format='csr')
         dq_now = np.diff(q, axis=0).ravel()
-        lim_now = np.repeat(h, n) * np.tile(self.qd_max, N - 1)
+        lim_now = np.repeat(h, n) * self._qd_tile
         for sign in (1.0, -1.0):
-            rows.append(sparse.hstack([sign * D1, -Hq, ze]))
+            rows.append(sparse.hstack([sign * self._D1, -self._Hq, ze]))
             rhs.append(fix(lim_now - sign * dq_now))
         # acceleration rows (and torque rows): linearised
         A = self._acceleration_jacobian(q, h)
         a = self.accelerations(q, h).ravel()
-        lim = np.tile(self.qdd_max, N - 1)
-        lin = [(A, a, lim)]
+        lin = [(A, a, self._qdd_tile)]
         if self.tau_max is not None:
             M, tau = self.torques(q, h)
-            lin.append((sparse.block_diag(list(M)) @ A, tau.ravel(),
-                        np.tile(self.tau_max, N - 1)))
+            lin.append((sparse.block_diag(list(M)) @ A, tau.ravel(), self._tau_tile))
         for G, g, g_max in lin:
             for sign in (1.0, -1.0):
                 rows.append(sparse.hstack([sign * G, ze]))
