@@ -49,9 +49,9 @@ def _linearised_task_terms(self, measured_tcp):
     self.qp.linearised = (s_bar, dtau, xdd[1:])
 
 
-def _linearised_update(self, z0, J, v, e_c_gain, Je_z, elbow_rate):
+def _linearised_update(self, z0, J, v, *rest):
     """Write the shipped rows, then the task rows' s columns and targets of the expansion."""
-    _UPDATE(self, z0, J, v, e_c_gain, Je_z, elbow_rate)
+    _UPDATE(self, z0, J, v, *rest)
     lin = getattr(self, 'linearised', None)
     if lin is None:
         return

@@ -1,0 +1,78 @@
+#!/usr/bin/env python3
+r"""The preview's rate between (19) and the scaled preview (issue 13): measured, not kept.
+
+The paper's (19) previews x' at sigma0 + tau_i, where the plan would be at s = 1; the scaled
+preview (``ik.preview: scaled``) at sigma0 + s tau_i, where it goes at the applied s. This
+script previews the predictive method at
+
+    sigma_i = sigma0 + s^a tau_i,    s = max(s_applied, PREVIEW_MIN_S),    0 <= a <= 1,
+
+so a = 0 is (19) and a = 1 the scaled preview; the local method is left as published. It
+patches the core for the run (worker processes fork and keep the patch), then runs
+``predictive-ik-eval`` or ``scripts/evaluate_pathset.py`` with the remaining arguments:
+
+    .venv/bin/python docs/experiments/preview_rate.py 0.5 eval --paths X2 --methods shipped \\
+        --formulation weighted --seeds 10 --no-figures --out out/preview_a0.5
+    .venv/bin/python docs/experiments/preview_rate.py 0.5 pathset --seeds 3 --out out/ps_a0.5
+
+Findings: docs/motion_quality.md, *The preview's rate*.
+"""
+from pathlib import Path
+import runpy
+import sys
+
+import numpy as np
+
+from predictive_ik.core import controller
+from predictive_ik.core.local import LocalIK
+
+_TASK_TERMS = controller.PredictiveIK._task_terms
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def patch(a: float) -> None:
+    """Preview at sigma0 + s^a tau_i from now on (a = 0: the shipped (19), unpatched)."""
+    if not 0.0 <= a <= 1.0:
+        raise ValueError(f'the exponent a must be in [0, 1], got {a!r}')
+    if a == 0.0:
+        controller.PredictiveIK._task_terms = _TASK_TERMS
+        return
+
+    def task_terms(self, measured_tcp):
+        """Compute the shipped terms, then x' (and the elbow's rate) at the new previews."""
+        _TASK_TERMS(self, measured_tcp)
+        if isinstance(self, LocalIK) or self._scaled_preview:
+            return
+        sig = self._sig_all
+        rate = max(self.cmd.s, controller.PREVIEW_MIN_S) ** a
+        np.multiply(self.horizon.tau, rate, out=sig[1:])
+        sig[1:] += sig[0]
+        self._table.evaluate(sig, self._xdes, self._xd_des)
+        if self.m != 3:
+            self._v[:, :3] = self._xd_des[1:]
+        if self.cfg.secondary_task in ('elbow_height', 'joint_range'):
+            controller.kernels.elbow_rate(self._xd_des, self._s_plan, self._inv_length,
+                                          self._elbow_rate)
+
+    controller.PredictiveIK._task_terms = task_terms
+
+
+def main(argv=None) -> int:
+    """preview_rate.py A {eval|pathset} ARGS...: patch, then run the command with ARGS."""
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if len(argv) < 2 or argv[1] not in ('eval', 'pathset'):
+        print(__doc__, file=sys.stderr)
+        return 2
+    patch(float(argv[0]))
+    try:
+        if argv[1] == 'eval':
+            from predictive_ik.evaluation.cli import main as eval_main
+            return eval_main(argv[2:])
+        script = runpy.run_path(str(ROOT / 'scripts' / 'evaluate_pathset.py'))
+        return script['main'](argv[2:])
+    finally:
+        patch(0.0)
+
+
+if __name__ == '__main__':
+    sys.exit(main())
