@@ -11,7 +11,7 @@ so a = 0 is (19) and a = 1 the scaled preview; the local method is left as publi
 patches the core for the run (worker processes fork and keep the patch), then runs
 ``predictive-ik-eval`` or ``scripts/evaluate_pathset.py`` with the remaining arguments:
 
-    .venv/bin/python docs/experiments/preview_rate.py 0.5 eval --paths X2 --methods shipped \\
+    .venv/bin/python docs/experiments/preview_rate.py 0.5 eval --paths X2 --methods shipped \
         --formulation weighted --seeds 10 --no-figures --out out/preview_a0.5
     .venv/bin/python docs/experiments/preview_rate.py 0.5 pathset --seeds 3 --out out/ps_a0.5
 
