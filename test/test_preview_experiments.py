@@ -1,7 +1,8 @@
 """The preview experiments of docs/experiments: they patch the core, so they must track it.
 
 ``preview_rate.py`` previews at sigma0 + s^a tau_i: a = 1 must give the scaled preview's motion
-to the bit, a = 0 the shipped one, and 0 < a < 1 the previews the formula says.
+to the bit, a = 0 the shipped one, and 0 < a < 1 (or a_i = 1 - tau_i / tau_p) the previews the
+formula says.
 ``linearised_preview.py`` patches ``PredictiveQP.update``; it broke silently when that
 signature grew (stop 29), so a few ticks of it run here.
 """
@@ -75,6 +76,20 @@ def test_half_rate_previews_at_the_square_root(preview_rate):
     _, s, gaps = _run(probe=gap)
     assert max(gaps) < 1e-12
     assert s.min() < 0.6
+
+
+def test_linear_rates_run_from_the_plan_to_19(preview_rate):
+    preview_rate.patch('linear')
+
+    def gap(ctl, s_before):
+        tau = ctl.horizon.tau
+        rate = max(s_before, controller.PREVIEW_MIN_S) ** (1.0 - tau / tau[-1])
+        return np.abs(ctl._sig_all[1:] - ctl._sig_all[0] - rate * tau).max(), rate
+
+    _, s, probes = _run(probe=gap)
+    assert max(g for g, _ in probes) < 1e-12
+    slowest = min(probes, key=lambda p: p[1][0])[1]
+    assert slowest[0] < 0.5 and slowest[-1] == 1.0     # the plan's own rate, then (19)'s
 
 
 def test_rate_out_of_range_is_refused(preview_rate):

@@ -7,8 +7,10 @@ script previews the predictive method at
 
     sigma_i = sigma0 + s^a tau_i,    s = max(s_applied, PREVIEW_MIN_S),    0 <= a <= 1,
 
-so a = 0 is (19) and a = 1 the scaled preview; the local method is left as published. It
-patches the core for the run (worker processes fork and keep the patch), then runs
+so a = 0 is (19) and a = 1 the scaled preview; the local method is left as published. With
+``linear`` for a, each instant has its own exponent, a_i = 1 - tau_i / tau_p: the first
+instants aim where the plan goes at the applied s, the last one where (19) aims. It patches
+the core for the run (worker processes fork and keep the patch), then runs
 ``predictive-ik-eval`` or ``scripts/evaluate_pathset.py`` with the remaining arguments:
 
     .venv/bin/python docs/experiments/preview_rate.py 0.5 eval --paths X2 --methods shipped \
@@ -30,11 +32,18 @@ _TASK_TERMS = controller.PredictiveIK._task_terms
 ROOT = Path(__file__).resolve().parents[2]
 
 
-def patch(a: float) -> None:
-    """Preview at sigma0 + s^a tau_i from now on (a = 0: the shipped (19), unpatched)."""
-    if not 0.0 <= a <= 1.0:
-        raise ValueError(f'the exponent a must be in [0, 1], got {a!r}')
-    if a == 0.0:
+def exponents(a, tau: np.ndarray) -> np.ndarray:
+    """a_i of the instants tau_i: a for each, or 1 - tau_i / tau_p for a = 'linear'."""
+    if a == 'linear':
+        return 1.0 - tau / tau[-1]
+    return np.full(tau.shape, float(a))
+
+
+def patch(a) -> None:
+    """Preview at sigma0 + s^a_i tau_i from now on (a = 0: the shipped (19), unpatched)."""
+    if a != 'linear' and not 0.0 <= float(a) <= 1.0:
+        raise ValueError(f"the exponent a must be in [0, 1] or 'linear', got {a!r}")
+    if a != 'linear' and float(a) == 0.0:
         controller.PredictiveIK._task_terms = _TASK_TERMS
         return
 
@@ -44,8 +53,9 @@ def patch(a: float) -> None:
         if isinstance(self, LocalIK) or self._scaled_preview:
             return
         sig = self._sig_all
-        rate = max(self.cmd.s, controller.PREVIEW_MIN_S) ** a
-        np.multiply(self.horizon.tau, rate, out=sig[1:])
+        tau = self.horizon.tau
+        rate = max(self.cmd.s, controller.PREVIEW_MIN_S) ** exponents(a, tau)
+        np.multiply(tau, rate, out=sig[1:])
         sig[1:] += sig[0]
         self._table.evaluate(sig, self._xdes, self._xd_des)
         if self.m != 3:
@@ -63,7 +73,7 @@ def main(argv=None) -> int:
     if len(argv) < 2 or argv[1] not in ('eval', 'pathset'):
         print(__doc__, file=sys.stderr)
         return 2
-    patch(float(argv[0]))
+    patch(argv[0] if argv[0] == 'linear' else float(argv[0]))
     try:
         if argv[1] == 'eval':
             from predictive_ik.evaluation.cli import main as eval_main
