@@ -31,8 +31,9 @@ predictive_ik:
       secondary_task: elbow_height  # elbow_height | joint_range | minimum_norm | none
       viability_rho: 1.0          # |rho| = viability_rho * |Qdd| in (23)-(24)
       smoothing: 10.0             # weight of the move-determining level w4 in (21), = lambda_3 (motion_quality.md)
-      preview: nominal            # x'(sigma0 + tau_i) as (19); 'scaled' (sigma0 + s tau_i) is an
-                                  # experiment switch only (docs/method.md)
+      preview: nominal            # x'(sigma0 + tau_i) as (19); 'scaled' (sigma0 + s tau_i) and
+                                  # 'blended' (sigma0 + s^(1 - tau_i/tau_p) tau_i) are experiment
+                                  # switches only (docs/motion_quality.md, the preview's rate)
       stop_time: 0.3              # s ramps from its value to 0 in this time on a stop request [s]
       torque_limits: true         # every move within the URDF's effort limits, |M(q_i) u_i + h_i|
                                   # <= tau_max (not in the paper; r = 2 only; docs/method.md)

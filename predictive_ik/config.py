@@ -189,7 +189,7 @@ class IKConfig:
     torque_limits: bool
 
     def __post_init__(self):
-        _choice('ik.preview', self.preview, ('nominal', 'scaled'))
+        _choice('ik.preview', self.preview, ('nominal', 'scaled', 'blended'))
         _choice('ik.method', self.method, ('predictive', 'local'))
         _choice('ik.formulation', self.formulation, ('hierarchical', 'weighted'))
         _choice('ik.secondary_task', self.secondary_task,

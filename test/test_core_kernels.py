@@ -123,8 +123,10 @@ def test_advance_integrates_clips_and_measures_the_limit_excess():
     assert excess > 1e-4
 
 
-@pytest.mark.parametrize('secondary', ['elbow_height', 'joint_range', 'minimum_norm'])
-def test_the_tick_keeps_no_memory_and_allocates_little(secondary):
+@pytest.mark.parametrize('secondary, preview', [
+    ('elbow_height', 'nominal'), ('joint_range', 'nominal'), ('minimum_norm', 'nominal'),
+    ('elbow_height', 'blended')])
+def test_the_tick_keeps_no_memory_and_allocates_little(secondary, preview):
     """After warm-up, 500 ticks of X1: no traced memory kept; transient peak < 16 kB.
 
     What a tick still allocates are small Python objects: DAQP's result arrays, pinocchio's
@@ -138,7 +140,7 @@ def test_the_tick_keeps_no_memory_and_allocates_little(secondary):
     from predictive_ik.robot.kinematics import default_kinematics
     from predictive_ik.robot.static_ik import static_ik
     kin = default_kinematics(CFG)
-    ik = dataclasses.replace(CFG.ik, secondary_task=secondary)
+    ik = dataclasses.replace(CFG.ik, secondary_task=secondary, preview=preview)
     ctl = make_controller(kin, CFG.robot, ik, CFG.solver)
     ctl.start(Trajectory(path_x1(), 2.0), static_ik(kin, CFG.robot, path_x1().start))
     for _ in range(200):

@@ -21,9 +21,9 @@ from predictive_ik.robot.static_ik import static_ik
 CFG = load_config()
 
 
-def _preview_gaps(path, t_tot, order):
+def _preview_gaps(path, t_tot, order, preview='nominal', per_instant=False):
     kin = default_kinematics(CFG)
-    cfg = CFG.with_ik(order=order, formulation='weighted')
+    cfg = CFG.with_ik(order=order, formulation='weighted', preview=preview)
     ctl = make_controller(kin, cfg.robot, cfg.ik, cfg.solver)
     ctl.start(Trajectory(path, t_tot), static_ik(kin, cfg.robot, path.start))
     dtau = np.diff(np.concatenate([[0.0], ctl.horizon.tau]))
@@ -33,7 +33,8 @@ def _preview_gaps(path, t_tot, order):
         if ctl.cmd.sigma >= t_tot:
             break
         plan = ctl._sig_all[0] + np.cumsum(ctl.x[ctl.qp.nu:] * dtau)
-        gaps.append(np.abs(ctl._sig_all[1:] - plan).max())
+        gap = np.abs(ctl._sig_all[1:] - plan)
+        gaps.append(gap if per_instant else gap.max())
     return np.array(gaps)
 
 
@@ -55,3 +56,15 @@ def test_nominal_preview_runs_ahead_of_a_slowed_plan():
     """X1 at 0.5 s, r = 2: s near 0.2, and (19) aims up to (1 - s) tau_p ahead of the plan."""
     gaps = _preview_gaps(path_x1(), 0.5, 2)
     assert gaps.mean() > 0.05
+
+
+def test_blended_preview_aims_where_the_plan_goes_and_keeps_the_look_ahead():
+    """X1 at 0.5 s, r = 2: the blended preview's first instants are near the plan's arrival.
+
+    Measured (mean gap per instant [s]): nominal 0.0008 / 0.0057 / 0.0215 / 0.0497 / 0.089,
+    blended 0.0000 / 0.0003 / 0.0043 / 0.0226 / 0.0887: the last instant looks as far as (19).
+    """
+    nominal = _preview_gaps(path_x1(), 0.5, 2, per_instant=True).mean(axis=0)
+    blended = _preview_gaps(path_x1(), 0.5, 2, 'blended', per_instant=True).mean(axis=0)
+    assert np.all(blended[:3] < 0.25 * nominal[:3]), (blended, nominal)
+    assert abs(blended[-1] - nominal[-1]) < 0.1 * nominal[-1], (blended, nominal)

@@ -92,6 +92,14 @@ def test_linear_rates_run_from_the_plan_to_19(preview_rate):
     assert slowest[0] < 0.5 and slowest[-1] == 1.0     # the plan's own rate, then (19)'s
 
 
+def test_linear_rates_are_the_blended_preview(preview_rate):
+    q_blended, s_blended, _ = _run('blended')
+    preview_rate.patch('linear')
+    q_rate, s_rate, _ = _run()
+    np.testing.assert_array_equal(q_rate, q_blended)
+    np.testing.assert_array_equal(s_rate, s_blended)
+
+
 def test_rate_out_of_range_is_refused(preview_rate):
     with pytest.raises(ValueError, match='1.5'):
         preview_rate.patch(1.5)

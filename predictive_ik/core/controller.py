@@ -37,7 +37,8 @@ PREDICT_WITH_PLAN = True
 WARM_UP_TICKS = 3
 WARM_UP_SEGMENT = np.array([0.0, 0.0, 1e-3])
 WARM_UP_DURATION = 0.1
-#: Smallest rate used by the scaled preview, so that the preview never collapses onto sigma0.
+#: Smallest rate used by the scaled and blended previews, so that no preview collapses onto
+#: sigma0.
 PREVIEW_MIN_S = 0.05
 #: r = 2: bound the applied move's change, |u_1 - u_prev| <= qddd_max T (robot.qddd_max, the
 #: jerk bound): without it u_1, which acts for one period only, jumped between its bounds.
@@ -249,6 +250,10 @@ class PredictiveIK:
         self._sig_all = np.zeros(p + 1)
         self._inv_length = 1.0
         self._scaled_preview = ik.preview == 'scaled' or (r == 3 and JERK_SCALED_PREVIEW)
+        # ik.preview 'blended': instant i previews at rate s^a_i, a_i = 1 - tau_i / tau_p
+        self._blend = None
+        if ik.preview == 'blended' and not self._scaled_preview:
+            self._blend = 1.0 - self.horizon.tau / self.horizon.tau[-1]
         self._ec = np.zeros(self.m)
         # the CLIK term per instant: K e_c for all (19), or K e(tau_i) at r = 3
         self._predicted_correction = PREDICTED_CORRECTION and r == 3
@@ -480,6 +485,10 @@ class PredictiveIK:
         sig[0] = self.cmd.sigma
         if self._scaled_preview:     # where the path will be at the current rate: s tau_i
             np.multiply(self.horizon.tau, max(self.cmd.s, PREVIEW_MIN_S), out=sig[1:])
+            sig[1:] += sig[0]
+        elif self._blend is not None:   # s^(1 - tau_i / tau_p) tau_i: the plan's, then (19)'s
+            np.power(max(self.cmd.s, PREVIEW_MIN_S), self._blend, out=sig[1:])
+            sig[1:] *= self.horizon.tau
             sig[1:] += sig[0]
         else:                        # (19): sigma0 + tau_i
             np.add(sig[0], self.horizon.tau, out=sig[1:])
