@@ -1,8 +1,8 @@
 """The preview experiments of docs/experiments: they patch the core, so they must track it.
 
-``preview_rate.py`` previews at sigma0 + s^a tau_i: a = 1 must give the scaled preview's motion
-to the bit, a = 0 the shipped one, and 0 < a < 1 (or a_i = 1 - tau_i / tau_p) the previews the
-formula says.
+``preview_rate.py`` previews at sigma0 + s^a_i tau_i: a = 1 must give the scaled preview's
+motion to the bit, a = 0 that of (19), window:3/K the shipped blended preview's, and the other
+rates the previews the formula says.
 ``linearised_preview.py`` patches ``PredictiveQP.update``; it broke silently when that
 signature grew (stop 29), so a few ticks of it run here.
 """
@@ -23,9 +23,9 @@ T_TOT = 0.5            # X1 at 0.5 s: s falls to about 0.1, where the previews d
 TICKS = 300
 
 
-def _run(preview='nominal', probe=None):
-    """TICKS ticks of X1 (weighted); the applied q and s per tick, and probe(ctl) per tick."""
-    cfg = CFG.with_ik(formulation='weighted', preview=preview)
+def _run(preview=None, probe=None):
+    """TICKS ticks of X1 (weighted; ik.preview shipped or given): q, s and probe(ctl) a tick."""
+    cfg = CFG.with_ik(formulation='weighted', preview=preview or CFG.ik.preview)
     ctl = make_controller(KIN, cfg.robot, cfg.ik, cfg.solver)
     path = path_x1()
     ctl.start(Trajectory(path, T_TOT), static_ik(KIN, cfg.robot, path.start))
@@ -44,7 +44,7 @@ def _run(preview='nominal', probe=None):
 def preview_rate():
     mod = load_script('docs/experiments/preview_rate.py')
     yield mod
-    mod.patch(0.0)
+    mod.unpatch()
     assert controller.PredictiveIK._task_terms is mod._TASK_TERMS
 
 
@@ -54,16 +54,18 @@ def test_rate_one_is_the_scaled_preview(preview_rate):
     q_rate, s_rate, _ = _run()
     np.testing.assert_array_equal(q_rate, q_scaled)
     np.testing.assert_array_equal(s_rate, s_scaled)
-    preview_rate.patch(0.0)
+    preview_rate.unpatch()
     assert np.abs(_run()[0] - q_scaled).max() > 1e-6     # and it is not the shipped motion
 
 
-def test_rate_zero_is_the_shipped_preview(preview_rate):
-    q_shipped, s_shipped, _ = _run()
+def test_rate_zero_is_the_papers_preview(preview_rate):
+    q_nominal, s_nominal, _ = _run('nominal')
     preview_rate.patch(0.0)
-    q_rate, _, _ = _run()
-    np.testing.assert_array_equal(q_rate, q_shipped)
-    assert s_shipped.min() < 0.5            # the case slows down: the previews differ
+    q_rate, _, _ = _run()                   # the shipped (blended) configuration, patched
+    np.testing.assert_array_equal(q_rate, q_nominal)
+    assert s_nominal.min() < 0.5            # the case slows down: the previews differ
+    preview_rate.unpatch()
+    assert np.abs(_run()[0] - q_nominal).max() > 1e-6
 
 
 def test_half_rate_previews_at_the_square_root(preview_rate):
@@ -92,10 +94,10 @@ def test_linear_rates_run_from_the_plan_to_19(preview_rate):
     assert slowest[0] < 0.5 and slowest[-1] == 1.0     # the plan's own rate, then (19)'s
 
 
-def test_linear_rates_are_the_blended_preview(preview_rate):
+def test_the_window_of_three_over_k_is_the_blended_preview(preview_rate):
     q_blended, s_blended, _ = _run('blended')
-    preview_rate.patch('linear')
-    q_rate, s_rate, _ = _run()
+    preview_rate.patch(f'window:{3.0 / CFG.ik.clik_gain!r}')
+    q_rate, s_rate, _ = _run('nominal')
     np.testing.assert_array_equal(q_rate, q_blended)
     np.testing.assert_array_equal(s_rate, s_blended)
 
@@ -103,6 +105,8 @@ def test_linear_rates_are_the_blended_preview(preview_rate):
 def test_rate_out_of_range_is_refused(preview_rate):
     with pytest.raises(ValueError, match='1.5'):
         preview_rate.patch(1.5)
+    with pytest.raises(ValueError, match='window:-1'):
+        preview_rate.patch('window:-1')
 
 
 def test_linearised_preview_runs_on_the_core():

@@ -197,5 +197,5 @@ def test_stalled_timing_law_is_warned_once(env):
     stalls = [e for e in ik.events if e.startswith('timing law stalled')]
     assert ik.stall_warnings == 1 and len(stalls) == 1, list(ik.events)
     assert ik.state == 'tracking' and ik.ctl.cmd.s < 0.05, (ik.state, ik.ctl.cmd.s)
-    assert 'T_tot = 0.005 s' in stalls[0] and 'ik.preview = nominal' in stalls[0], stalls
+    assert 'T_tot = 0.005 s' in stalls[0] and 'ik.preview = blended' in stalls[0], stalls
     assert ik.status_values()['stall_warnings'] == 1

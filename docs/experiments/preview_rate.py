@@ -1,21 +1,27 @@
 #!/usr/bin/env python3
-r"""The preview's rate between (19) and the scaled preview (issue 13): measured, not kept.
+r"""The preview's rate between (19) and the scaled preview (issue 13).
 
 The paper's (19) previews x' at sigma0 + tau_i, where the plan would be at s = 1; the scaled
 preview (``ik.preview: scaled``) at sigma0 + s tau_i, where it goes at the applied s. This
 script previews the predictive method at
 
-    sigma_i = sigma0 + s^a tau_i,    s = max(s_applied, PREVIEW_MIN_S),    0 <= a <= 1,
+    sigma_i = sigma0 + s^a_i tau_i,    s = max(s_applied, PREVIEW_MIN_S),    0 <= a_i <= 1,
 
-so a = 0 is (19) and a = 1 the scaled preview; the local method is left as published. With
-``linear`` for a, each instant has its own exponent, a_i = 1 - tau_i / tau_p: the first
-instants aim where the plan goes at the applied s, the last one where (19) aims. It patches
-the core for the run (worker processes fork and keep the patch), then runs
-``predictive-ik-eval`` or ``scripts/evaluate_pathset.py`` with the remaining arguments:
+whatever ``ik.preview`` says, with a_i from the first argument A:
+- a number a in [0, 1]: a_i = a, so 0 is (19) and 1 the scaled preview;
+- ``linear``: a_i = 1 - tau_i / tau_p, the first instants where the plan goes, the last one
+  where (19) aims;
+- ``window:TC``: a_i = max(0, 1 - tau_i / TC) [s]; the shipped ``ik.preview: blended`` is
+  ``window:`` 3 / K (15 ms at K = 200).
+
+The local method is left as published. The script patches the core for the run (worker
+processes fork and keep the patch), then runs ``predictive-ik-eval`` or
+``scripts/evaluate_pathset.py`` with the remaining arguments:
 
     .venv/bin/python docs/experiments/preview_rate.py 0.5 eval --paths X2 --methods shipped \
         --formulation weighted --seeds 10 --no-figures --out out/preview_a0.5
-    .venv/bin/python docs/experiments/preview_rate.py 0.5 pathset --seeds 3 --out out/ps_a0.5
+    .venv/bin/python docs/experiments/preview_rate.py window:0.026 pathset --seeds 3 \
+        --out out/ps_w26
 
 Findings: docs/motion_quality.md, *The preview's rate*.
 """
@@ -33,25 +39,43 @@ ROOT = Path(__file__).resolve().parents[2]
 
 
 def exponents(a, tau: np.ndarray) -> np.ndarray:
-    """a_i of the instants tau_i: a for each, or 1 - tau_i / tau_p for a = 'linear'."""
+    """a_i of the instants tau_i [s] for the argument a (module doc)."""
     if a == 'linear':
         return 1.0 - tau / tau[-1]
+    if isinstance(a, str) and a.startswith('window:'):
+        return np.clip(1.0 - tau / float(a[len('window:'):]), 0.0, 1.0)
     return np.full(tau.shape, float(a))
 
 
+def parse(text: str):
+    """Check the argument A: 'linear', 'window:TC', or a number in [0, 1]."""
+    if text == 'linear':
+        return text
+    if text.startswith('window:'):
+        if not float(text[len('window:'):]) > 0.0:
+            raise ValueError(f'the window must be > 0 [s], got {text!r}')
+        return text
+    a = float(text)
+    if not 0.0 <= a <= 1.0:
+        raise ValueError(f"the exponent a must be in [0, 1], 'linear' or 'window:TC', "
+                         f'got {text!r}')
+    return a
+
+
+def unpatch() -> None:
+    """Give the core its own preview back."""
+    controller.PredictiveIK._task_terms = _TASK_TERMS
+
+
 def patch(a) -> None:
-    """Preview at sigma0 + s^a_i tau_i from now on (a = 0: the shipped (19), unpatched)."""
-    if a != 'linear' and not 0.0 <= float(a) <= 1.0:
-        raise ValueError(f"the exponent a must be in [0, 1] or 'linear', got {a!r}")
-    if a != 'linear' and float(a) == 0.0:
-        controller.PredictiveIK._task_terms = _TASK_TERMS
-        return
+    """Preview at sigma0 + s^a_i tau_i from now on (a as :func:`parse` returns it)."""
+    a = parse(str(a))
 
     def task_terms(self, measured_tcp):
-        """Compute the shipped terms, then x' (and the elbow's rate) at the new previews."""
+        """Compute the core's terms, then x' (and the elbow's rate) at the new previews."""
         _TASK_TERMS(self, measured_tcp)
         if isinstance(self, LocalIK) or self._scaled_preview:
-            return
+            return                      # the local method as published; r = 3 as shipped
         sig = self._sig_all
         tau = self.horizon.tau
         rate = max(self.cmd.s, controller.PREVIEW_MIN_S) ** exponents(a, tau)
@@ -73,7 +97,7 @@ def main(argv=None) -> int:
     if len(argv) < 2 or argv[1] not in ('eval', 'pathset'):
         print(__doc__, file=sys.stderr)
         return 2
-    patch(argv[0] if argv[0] == 'linear' else float(argv[0]))
+    patch(argv[0])
     try:
         if argv[1] == 'eval':
             from predictive_ik.evaluation.cli import main as eval_main
@@ -81,7 +105,7 @@ def main(argv=None) -> int:
         script = runpy.run_path(str(ROOT / 'scripts' / 'evaluate_pathset.py'))
         return script['main'](argv[2:])
     finally:
-        patch(0.0)
+        unpatch()
 
 
 if __name__ == '__main__':

@@ -40,6 +40,12 @@ WARM_UP_DURATION = 0.1
 #: Smallest rate used by the scaled and blended previews, so that no preview collapses onto
 #: sigma0.
 PREVIEW_MIN_S = 0.05
+#: ik.preview 'blended': instant i previews at sigma0 + s^a_i tau_i, a_i = max(0, 1 - tau_i /
+#: tau_c), tau_c = PREVIEW_WINDOW / K, the CLIK's settling time (3 time constants of (19)'s
+#: K e_c). Within it the plan's first instants aim where it goes (s^1 tau_i); a target they
+#: cannot reach there shows up as a path error of the mismatch over K. Later instants keep
+#: (19)'s look-ahead, sigma0 + tau_i. docs/motion_quality.md, *The preview's rate*.
+PREVIEW_WINDOW = 3.0
 #: r = 2: bound the applied move's change, |u_1 - u_prev| <= qddd_max T (robot.qddd_max, the
 #: jerk bound): without it u_1, which acts for one period only, jumped between its bounds.
 MOVE_RATE = True
@@ -169,6 +175,9 @@ class PredictiveIK:
     weighs_secondary = True
     #: ik.torque_limits bounds every move's torque; the local method stays the paper's
     limits_torque = True
+    #: ik.preview 'blended' aims the first instants where the plan goes; the local method
+    #: keeps (19)
+    blends_preview = True
 
     def __init__(self, kin, robot: RobotConfig, ik: IKConfig, solver: SolverConfig,
                  instants=None):
@@ -250,10 +259,11 @@ class PredictiveIK:
         self._sig_all = np.zeros(p + 1)
         self._inv_length = 1.0
         self._scaled_preview = ik.preview == 'scaled' or (r == 3 and JERK_SCALED_PREVIEW)
-        # ik.preview 'blended': instant i previews at rate s^a_i, a_i = 1 - tau_i / tau_p
+        # ik.preview 'blended': instant i previews at the rate s^a_i (PREVIEW_WINDOW)
         self._blend = None
-        if ik.preview == 'blended' and not self._scaled_preview:
-            self._blend = 1.0 - self.horizon.tau / self.horizon.tau[-1]
+        if ik.preview == 'blended' and not self._scaled_preview and self.blends_preview:
+            window = PREVIEW_WINDOW / ik.clik_gain if ik.clik_gain > 0.0 else np.inf
+            self._blend = np.clip(1.0 - self.horizon.tau / window, 0.0, 1.0)
         self._ec = np.zeros(self.m)
         # the CLIK term per instant: K e_c for all (19), or K e(tau_i) at r = 3
         self._predicted_correction = PREDICTED_CORRECTION and r == 3
@@ -486,7 +496,7 @@ class PredictiveIK:
         if self._scaled_preview:     # where the path will be at the current rate: s tau_i
             np.multiply(self.horizon.tau, max(self.cmd.s, PREVIEW_MIN_S), out=sig[1:])
             sig[1:] += sig[0]
-        elif self._blend is not None:   # s^(1 - tau_i / tau_p) tau_i: the plan's, then (19)'s
+        elif self._blend is not None:   # s^a_i tau_i: the plan's rate, then (19)'s
             np.power(max(self.cmd.s, PREVIEW_MIN_S), self._blend, out=sig[1:])
             sig[1:] *= self.horizon.tau
             sig[1:] += sig[0]

@@ -24,6 +24,8 @@ class LocalIK(PredictiveIK):
     weighs_secondary = False
     #: and bounds no torque (ik.torque_limits)
     limits_torque = False
+    #: and previews as (19) (ik.preview 'blended' aside)
+    blends_preview = False
 
     def __init__(self, kin, robot: RobotConfig, ik: IKConfig, solver: SolverConfig):
         super().__init__(kin, robot, ik, solver, instants=[ik.period])
