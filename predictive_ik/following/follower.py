@@ -564,8 +564,8 @@ class PathFollower:
             self.event(f'timing law stalled: s = {cmd.s:.3g} < {STALL_SCALING} for {limit:g} s '
                        f'at sigma = {cmd.sigma:.3g} of T_tot = {self.main.duration:.3g} s; the '
                        f'path may be too fast for this robot, or its bends for ik.preview = '
-                       f'{self.preview} (the experiment switches scaled and blended aim '
-                       "nearer where the plan goes: docs/motion_quality.md, the preview's rate)",
+                       f'{self.preview} (the experiment switch scaled aims every instant '
+                       "where the plan goes: docs/motion_quality.md, the preview's rate)",
                        'warn')
 
     def at_rest(self) -> bool:
