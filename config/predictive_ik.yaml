@@ -31,11 +31,10 @@ predictive_ik:
       secondary_task: elbow_height  # elbow_height | joint_range | minimum_norm | none
       viability_rho: 1.0          # |rho| = viability_rho * |Qdd| in (23)-(24)
       smoothing: 10.0             # weight of the move-determining level w4 in (21), = lambda_3 (motion_quality.md)
-      preview: blended            # x'(sigma0 + s^a_i tau_i), a_i = max(0, 1 - tau_i K / 3): the
-                                  # instants within the CLIK's settling time 3/K aim where the plan
-                                  # goes, the later ones as (19) (docs/motion_quality.md, the
-                                  # preview's rate); 'nominal' (19) and 'scaled' (sigma0 + s tau_i)
-                                  # are experiment switches
+      preview: blended            # x'(sigma0 + s^a_i tau_i), a_i = max(0, 1 - tau_i / 15 ms): the
+                                  # instants at 1 and 7 ms aim where the plan goes, the later ones
+                                  # as (19) (docs/motion_quality.md, the preview's rate); 'nominal'
+                                  # (19) and 'scaled' (sigma0 + s tau_i) are experiment switches
       stop_time: 0.3              # s ramps from its value to 0 in this time on a stop request [s]
       torque_limits: true         # every move within the URDF's effort limits, |M(q_i) u_i + h_i|
                                   # <= tau_max (not in the paper; r = 2 only; docs/method.md)

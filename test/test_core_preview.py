@@ -64,10 +64,22 @@ def test_blended_preview_aims_where_the_plan_goes_and_keeps_the_look_ahead():
     """X1 at 0.5 s, r = 2: the shipped preview's first instants are near the plan's arrival.
 
     Measured (mean gap per instant [s], instants at 1 / 7 / 26 / 57 / 100 ms): nominal (19)
-    0.0008 / 0.0057 / 0.0215 / 0.0497 / 0.089; blended (a_i = 1 - tau_i K / 3, 0 from 15 ms
+    0.0008 / 0.0057 / 0.0215 / 0.0497 / 0.089; blended (a_i = 1 - tau_i / 15 ms, 0 from 15 ms
     on) 0.00002 / 0.0015 / 0.0217 / 0.0498 / 0.089: the later instants look as far as (19).
     """
     nominal = _preview_gaps(path_x1(), 0.5, 2, per_instant=True).mean(axis=0)
     blended = _preview_gaps(path_x1(), 0.5, 2, 'blended', per_instant=True).mean(axis=0)
     assert np.all(blended[:2] < 0.3 * nominal[:2]), (blended, nominal)
     np.testing.assert_allclose(blended[2:], nominal[2:], rtol=0.05)
+
+
+def test_blended_exponents_are_those_of_the_15_ms_window_at_any_k():
+    """a_i = max(0, 1 - tau_i / 15 ms) at p = 5 whatever K; the local method keeps (19)."""
+    kin = default_kinematics(CFG)
+    for gain in (100.0, 200.0, 400.0):
+        cfg = CFG.with_ik(preview='blended', clik_gain=gain)
+        ctl = make_controller(kin, cfg.robot, cfg.ik, cfg.solver)
+        np.testing.assert_allclose(ctl._blend, [1 - 1 / 15, 1 - 7.1875 / 15, 0, 0, 0],
+                                   atol=1e-12)
+    local = make_controller(kin, cfg.robot, cfg.with_ik(method='local').ik, cfg.solver)
+    assert local._blend is None

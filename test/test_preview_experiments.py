@@ -1,7 +1,7 @@
 """The preview experiments of docs/experiments: they patch the core, so they must track it.
 
 ``preview_rate.py`` previews at sigma0 + s^a_i tau_i: a = 1 must give the scaled preview's
-motion to the bit, a = 0 that of (19), window:3/K the shipped blended preview's, and the other
+motion to the bit, a = 0 that of (19), window:0.015 the shipped blended preview's, and the other
 rates the previews the formula says.
 ``linearised_preview.py`` patches ``PredictiveQP.update``; it broke silently when that
 signature grew (stop 29), so a few ticks of it run here.
@@ -94,9 +94,9 @@ def test_linear_rates_run_from_the_plan_to_19(preview_rate):
     assert slowest[0] < 0.5 and slowest[-1] == 1.0     # the plan's own rate, then (19)'s
 
 
-def test_the_window_of_three_over_k_is_the_blended_preview(preview_rate):
+def test_the_window_of_15_ms_is_the_blended_preview(preview_rate):
     q_blended, s_blended, _ = _run('blended')
-    preview_rate.patch(f'window:{3.0 / CFG.ik.clik_gain!r}')
+    preview_rate.patch(f'window:{controller.PREVIEW_WINDOW!r}')
     q_rate, s_rate, _ = _run('nominal')
     np.testing.assert_array_equal(q_rate, q_blended)
     np.testing.assert_array_equal(s_rate, s_blended)

@@ -12,7 +12,7 @@ whatever ``ik.preview`` says, with a_i from the first argument A:
 - ``linear``: a_i = 1 - tau_i / tau_p, the first instants where the plan goes, the last one
   where (19) aims;
 - ``window:TC``: a_i = max(0, 1 - tau_i / TC) [s]; the shipped ``ik.preview: blended`` is
-  ``window:`` 3 / K (15 ms at K = 200).
+  ``window:0.015``.
 
 The local method is left as published. The script patches the core for the run (worker
 processes fork and keep the patch), then runs ``predictive-ik-eval`` or

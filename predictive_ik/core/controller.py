@@ -41,11 +41,12 @@ WARM_UP_DURATION = 0.1
 #: sigma0.
 PREVIEW_MIN_S = 0.05
 #: ik.preview 'blended': instant i previews at sigma0 + s^a_i tau_i, a_i = max(0, 1 - tau_i /
-#: tau_c), tau_c = PREVIEW_WINDOW / K, the CLIK's settling time (3 time constants of (19)'s
-#: K e_c). Within it the plan's first instants aim where it goes (s^1 tau_i); a target they
-#: cannot reach there shows up as a path error of the mismatch over K. Later instants keep
-#: (19)'s look-ahead, sigma0 + tau_i. docs/motion_quality.md, *The preview's rate*.
-PREVIEW_WINDOW = 3.0
+#: PREVIEW_WINDOW) [s]: the instants within the window (at p = 5 those at 1 and 7 ms) aim
+#: where the plan goes at the applied s, the later ones where (19) aims, sigma0 + tau_i, with
+#: its look-ahead. A target the first instants cannot reach shows up as a path error of the
+#: mismatch over K. 15 ms is measured, not derived: at K = 200 1/s windows of 10-26 ms all cut
+#: e_max, and 15 ms does at K = 100 and 400 too (docs/motion_quality.md, *The preview's rate*).
+PREVIEW_WINDOW = 0.015
 #: r = 2: bound the applied move's change, |u_1 - u_prev| <= qddd_max T (robot.qddd_max, the
 #: jerk bound): without it u_1, which acts for one period only, jumped between its bounds.
 MOVE_RATE = True
@@ -262,8 +263,7 @@ class PredictiveIK:
         # ik.preview 'blended': instant i previews at the rate s^a_i (PREVIEW_WINDOW)
         self._blend = None
         if ik.preview == 'blended' and not self._scaled_preview and self.blends_preview:
-            window = PREVIEW_WINDOW / ik.clik_gain if ik.clik_gain > 0.0 else np.inf
-            self._blend = np.clip(1.0 - self.horizon.tau / window, 0.0, 1.0)
+            self._blend = np.clip(1.0 - self.horizon.tau / PREVIEW_WINDOW, 0.0, 1.0)
         self._ec = np.zeros(self.m)
         # the CLIK term per instant: K e_c for all (19), or K e(tau_i) at r = 3
         self._predicted_correction = PREDICTED_CORRECTION and r == 3
