@@ -45,7 +45,7 @@ def preview_rate():
     mod = load_script('docs/experiments/preview_rate.py')
     yield mod
     mod.unpatch()
-    assert controller.PredictiveIK._task_terms is mod._TASK_TERMS
+    assert controller.PredictiveIK.__init__ is mod._INIT
 
 
 def test_rate_one_is_the_scaled_preview(preview_rate):

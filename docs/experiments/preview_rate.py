@@ -34,7 +34,7 @@ import numpy as np
 from predictive_ik.core import controller
 from predictive_ik.core.local import LocalIK
 
-_TASK_TERMS = controller.PredictiveIK._task_terms
+_INIT = controller.PredictiveIK.__init__
 ROOT = Path(__file__).resolve().parents[2]
 
 
@@ -64,31 +64,24 @@ def parse(text: str):
 
 def unpatch() -> None:
     """Give the core its own preview back."""
-    controller.PredictiveIK._task_terms = _TASK_TERMS
+    controller.PredictiveIK.__init__ = _INIT
 
 
 def patch(a) -> None:
-    """Preview at sigma0 + s^a_i tau_i from now on (a as :func:`parse` returns it)."""
+    """Preview at sigma0 + s^a_i tau_i from now on (a as :func:`parse` returns it).
+
+    The controller's own blended branch does the work: each new predictive controller gets
+    the exponents a_i in place of the shipped window's (a = 0: s^0 = 1, (19); a = 1: s, the
+    scaled preview, to the bit).
+    """
     a = parse(str(a))
 
-    def task_terms(self, measured_tcp):
-        """Compute the core's terms, then x' (and the elbow's rate) at the new previews."""
-        _TASK_TERMS(self, measured_tcp)
-        if isinstance(self, LocalIK) or self._scaled_preview:
-            return                      # the local method as published; r = 3 as shipped
-        sig = self._sig_all
-        tau = self.horizon.tau
-        rate = max(self.cmd.s, controller.PREVIEW_MIN_S) ** exponents(a, tau)
-        np.multiply(tau, rate, out=sig[1:])
-        sig[1:] += sig[0]
-        self._table.evaluate(sig, self._xdes, self._xd_des)
-        if self.m != 3:
-            self._v[:, :3] = self._xd_des[1:]
-        if self.cfg.secondary_task in ('elbow_height', 'joint_range'):
-            controller.kernels.elbow_rate(self._xd_des, self._s_plan, self._inv_length,
-                                          self._elbow_rate)
+    def init(self, *args, **kwargs):
+        _INIT(self, *args, **kwargs)
+        if not (isinstance(self, LocalIK) or self._scaled_preview):
+            self._blend = exponents(a, self.horizon.tau)   # local as published; r = 3 scaled
 
-    controller.PredictiveIK._task_terms = task_terms
+    controller.PredictiveIK.__init__ = init
 
 
 def main(argv=None) -> int:
