@@ -26,7 +26,6 @@ processes fork and keep the patch), then runs ``predictive-ik-eval`` or
 Findings: docs/motion_quality.md, *The preview's rate*.
 """
 from pathlib import Path
-import runpy
 import sys
 
 import numpy as np
@@ -34,8 +33,10 @@ import numpy as np
 from predictive_ik.core import controller
 from predictive_ik.core.local import LocalIK
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from patched_run import run_patched  # noqa: E402, I100  (a sibling script, by path)
+
 _INIT = controller.PredictiveIK.__init__
-ROOT = Path(__file__).resolve().parents[2]
 
 
 def exponents(a, tau: np.ndarray) -> np.ndarray:
@@ -86,19 +87,7 @@ def patch(a) -> None:
 
 def main(argv=None) -> int:
     """preview_rate.py A {eval|pathset} ARGS...: patch, then run the command with ARGS."""
-    argv = sys.argv[1:] if argv is None else list(argv)
-    if len(argv) < 2 or argv[1] not in ('eval', 'pathset'):
-        print(__doc__, file=sys.stderr)
-        return 2
-    patch(argv[0])
-    try:
-        if argv[1] == 'eval':
-            from predictive_ik.evaluation.cli import main as eval_main
-            return eval_main(argv[2:])
-        script = runpy.run_path(str(ROOT / 'scripts' / 'evaluate_pathset.py'))
-        return script['main'](argv[2:])
-    finally:
-        unpatch()
+    return run_patched(argv, patch, unpatch, __doc__)
 
 
 if __name__ == '__main__':
