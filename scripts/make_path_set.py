@@ -21,7 +21,14 @@ stop 24 after every method change up to then (a trefoil knot, a Lissajous curve,
 36 deg tips, a raster, a pick-and-place arch, a wave and four more random splines), its T_tot
 from each path's length (HOLDOUT2_SPEEDS), not from runs.
 
-Usage: ``scripts/make_path_set.py [--holdout | --holdout2] [--out FILE] [--check]``;
+With ``--holdout3`` it writes config/path_set_holdout3.yaml: a third held-out set, made at
+stop 31 after the blended preview (a three-petal rose, a limacon with an inner loop, a square
+spiral, an ellipse 0.5 x 0.12 m, a circle at the far reach, a vertical zigzag in depth, a
+straight stroke out and back, a 5 mm fillet, and two random splines of 12 points), its T_tot
+from each length as the second's.
+
+Usage: ``scripts/make_path_set.py [--holdout | --holdout2 | --holdout3] [--out FILE]
+[--check]``;
 ``--check`` runs the static IK of the evaluation along every path (nominal and perturbed
 seeds 1-3).
 """
@@ -35,6 +42,7 @@ ROOT = Path(__file__).resolve().parent.parent
 DEFAULT_OUT = ROOT / 'config' / 'path_set.yaml'
 HOLDOUT_OUT = ROOT / 'config' / 'path_set_holdout.yaml'
 HOLDOUT2_OUT = ROOT / 'config' / 'path_set_holdout2.yaml'
+HOLDOUT3_OUT = ROOT / 'config' / 'path_set_holdout3.yaml'
 #: Largest distance between consecutive points on curved parts [m].
 SPACING = 0.01
 #: Decimals written [m].
@@ -217,6 +225,32 @@ def random_spline(seed, n=8, low=(0.05, -0.55, 1.05), high=(0.55, 0.15, 1.55),
             return pts
 
 
+def polar(center, u, v, radius_of, n=240):
+    """Return the closed polar curve r(t) = radius_of(t), t in [0, 2 pi], in the plane (u, v)."""
+    t = np.linspace(0.0, 2 * np.pi, n + 1)
+    r = radius_of(t)
+    c, u, v = (np.asarray(a, dtype=float) for a in (center, u, v))
+    return c + (r * np.cos(t))[:, None] * u + (r * np.sin(t))[:, None] * v
+
+
+def ellipse(center, u, v, half_u, half_v, n=160):
+    """Return one turn of the ellipse of half-axes half_u, half_v in the plane (u, v)."""
+    t = np.linspace(0.0, 2 * np.pi, n + 1)
+    c, u, v = (np.asarray(a, dtype=float) for a in (center, u, v))
+    return c + (half_u * np.cos(t))[:, None] * u + (half_v * np.sin(t))[:, None] * v
+
+
+def square_spiral(center, u, v, first, shrink, sides, radius):
+    """Return a square spiral inwards: sides of first, first, first - shrink, ... [m]."""
+    corners, p, d = [(0.0, 0.0)], np.zeros(2), np.array([1.0, 0.0])
+    for k in range(sides):
+        p = p + d * (first - shrink * ((k + 1) // 2))
+        corners.append(tuple(p))
+        d = np.array([-d[1], d[0]])
+    corners = np.asarray(corners) - np.mean(corners, axis=0)
+    return filleted_polyline(center, u, v, corners, radius)
+
+
 def _points_yaml(pts) -> str:
     rows = [f'[{", ".join(f"{v:.{DECIMALS}f}" for v in p)}]' for p in np.asarray(pts)]
     return '[' + ',\n      '.join(rows) + ']'
@@ -316,6 +350,62 @@ def holdout2_entries():
     return out
 
 
+def holdout3_entries():
+    """Return the third held-out set (stop 31), as entries(): ten shapes of other kinds again.
+
+    Made after the blended preview (stop 30), so that no method change was measured on it:
+    tight petal tips, an inner loop, shrinking square turns, an eccentric ellipse, the far
+    reach, depth strokes, a reversal, a near-corner and two longer random splines (seeds 12,
+    13). T_tot by HOLDOUT2_SPEEDS from each path's length, not from any run.
+    """
+    from predictive_ik.paths import SplinePath
+    y, z, x = (0, 1, 0), (0, 0, 1), (1, 0, 0)
+    h = [('rose', 'three-petal rose r = 0.2 cos 3t m in the plane x = 0.35, tips of radius '
+          '0.02 m', polar((0.35, -0.25, 1.3), y, z, lambda t: 0.2 * np.cos(3 * t), 360),
+          'shift'),
+         ('limacon', 'limacon r = 0.07 + 0.14 cos t m in y-z (x = 0.3): an inner loop',
+          polar((0.3, -0.3, 1.3), y, z, lambda t: 0.07 + 0.14 * np.cos(t)), 'shift'),
+         ('squarespiral', 'square spiral inwards in the plane z = 1.25 m, sides 0.4 m '
+          'shrinking by 0.06 m, corners filleted to 0.02 m',
+          square_spiral((0.3, -0.25, 1.25), x, y, 0.4, 0.06, 9, 0.02), 'shift'),
+         ('ellipse', 'ellipse 0.5 x 0.12 m in a plane tilted 45 deg about y: tight ends',
+          ellipse((0.3, -0.25, 1.3), (0, 1, 0), (0.5 ** 0.5, 0, 0.5 ** 0.5), 0.25, 0.06),
+          'shift'),
+         ('farcircle', 'circle of radius 0.12 m in the plane x = 0.58 m, at the far reach',
+          tilted_circle((0.58, -0.2, 1.3), 0.12, (1, 0, 0)), 'shift'),
+         ('depthzigzag', 'zigzag of 0.4 m strokes in depth (x) in the plane y = -0.2, four '
+          'of them 0.1 m apart in z, corners filleted to 0.03 m',
+          filleted_polyline((0.3, -0.2, 1.3), x, z, [(-0.2, -0.15), (0.2, -0.05),
+                                                     (-0.2, 0.05), (0.2, 0.15)], 0.03),
+          'shift'),
+         ('outback', 'a 0.6 m straight stroke out and back along it, turned on a 0.03 m '
+          'half-circle', filleted_polyline((0.3, -0.25, 1.2), (0.6, -0.8, 0), (0.8, 0.6, 0),
+                                           [(-0.3, 0.0), (0.3, 0.0), (0.3, 0.06),
+                                            (-0.3, 0.06)], 0.03), 'shift'),
+         ('sharp', 'an L of 0.4 m legs in the plane x = 0.35, its corner filleted to 5 mm',
+          filleted_polyline((0.35, -0.25, 1.3), y, z,
+                            [(-0.2, 0.2), (-0.2, -0.2), (0.2, -0.2)], 0.005), 'shift')]
+    h += [(f'spline{k}', f'random smooth spline, 12 points (seed {k})',
+           random_spline(k, n=12), 'points') for k in (12, 13)]
+    out = []
+    for name, comment, pts, pert in h:
+        pts = np.round(np.asarray(pts, dtype=float), DECIMALS)
+        length = SplinePath(pts).length
+        t_tot = tuple(round(length / v, 1) for v in HOLDOUT2_SPEEDS)
+        out.append((name, comment, pts, t_tot, pert))
+    return out
+
+
+HOLDOUT3_HEADER = """\
+# Third held-out set (issue 13, stop 31): generated by scripts/make_path_set.py --holdout3
+# (do not edit by hand). Ten shapes made after the blended preview, never tuned on; T_tot from
+# each length at mean TCP speeds of 1.5 and 0.35 m/s. Format and keys as config/path_set.yaml.
+# Run: scripts/evaluate_pathset.py --path-file config/path_set_holdout3.yaml
+# (docs/results/pathset_holdout3.md).
+paths:
+"""
+
+
 HOLDOUT2_HEADER = """\
 # Second held-out set (issue 13, stop 24): generated by scripts/make_path_set.py --holdout2
 # (do not edit by hand). Ten shapes made after the last method change, never tuned on; T_tot
@@ -377,7 +467,8 @@ PAPER = """\
 #: The sets this script writes: name -> (header, entries, default output file).
 SETS = {'main': (HEADER, entries, DEFAULT_OUT),
         'holdout': (HOLDOUT_HEADER, holdout_entries, HOLDOUT_OUT),
-        'holdout2': (HOLDOUT2_HEADER, holdout2_entries, HOLDOUT2_OUT)}
+        'holdout2': (HOLDOUT2_HEADER, holdout2_entries, HOLDOUT2_OUT),
+        'holdout3': (HOLDOUT3_HEADER, holdout3_entries, HOLDOUT3_OUT)}
 
 
 def render(which: str = 'main') -> str:
@@ -403,8 +494,10 @@ def main(argv=None) -> int:
                        default='main', help='write the held-out set')
     which.add_argument('--holdout2', dest='which', action='store_const', const='holdout2',
                        help='write the second held-out set')
+    which.add_argument('--holdout3', dest='which', action='store_const', const='holdout3',
+                       help='write the third held-out set')
     p.add_argument('--out', default=None, help='output file (default: config/path_set.yaml, '
-                   'or config/path_set_holdout.yaml with --holdout)')
+                   "or the held-out set's file in config/)")
     p.add_argument('--check', action='store_true', help='static IK along every path')
     args = p.parse_args(argv)
     if args.out is None:

@@ -33,7 +33,7 @@ def test_file_is_the_generators_output():
     assert _generator().render() == path_set_file().read_text()
 
 
-@pytest.mark.parametrize('which', ['holdout', 'holdout2'])
+@pytest.mark.parametrize('which', ['holdout', 'holdout2', 'holdout3'])
 def test_holdout_files_are_the_generators_output_and_parse(which):
     """The held-out sets (never run by the tests, so never tuned on) are well formed."""
     holdout = config_file(f'path_set_{which}.yaml')
@@ -46,12 +46,15 @@ def test_holdout_files_are_the_generators_output_and_parse(which):
         assert np.all(pts >= LOW - 1e-9) and np.all(pts <= HIGH + 1e-9), name
 
 
-def test_second_holdout_t_tot_follows_the_speed_rule():
+@pytest.mark.parametrize('which, before', [('holdout2', ['holdout']),
+                                           ('holdout3', ['holdout', 'holdout2'])])
+def test_later_holdouts_t_tot_follows_the_speed_rule(which, before):
     """T_tot = L / v at the two mean speeds, to 0.1 s: fixed by the path, not by runs."""
     gen = _generator()
-    cases = load_eval_path_file(config_file('path_set_holdout2.yaml'))
-    assert len(cases) == 10 and not set(cases) & set(load_eval_path_file(
-        config_file('path_set_holdout.yaml')))
+    cases = load_eval_path_file(config_file(f'path_set_{which}.yaml'))
+    assert len(cases) == 10
+    for other in before:
+        assert not set(cases) & set(load_eval_path_file(config_file(f'path_set_{other}.yaml')))
     for name, case in cases.items():
         want = [round(case.path.length / v, 1) for v in gen.HOLDOUT2_SPEEDS]
         assert list(case.t_tot) == pytest.approx(want, abs=1e-9), name

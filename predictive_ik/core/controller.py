@@ -65,6 +65,14 @@ JERK_SCALED_PREVIEW = True
 #: braking_correction). (19) assumes the inner loop follows the correction (Section III-B); a
 #: large error asked speeds it could not brake from, and the TCP swung through the path.
 BRAKING_CORRECTION = True
+#: r >= 2: each s_i is capped by the bend on its interval of the preview, s_i <= sqrt(a_i /
+#: |x''_n|), |x''_n| the path's largest normal acceleration there (SampledTrajectory.
+#: normal_peaks), a_i what the pseudo-inverse move gives along it at q_hat(tau_i)
+#: (kernels.reach_caps). The task rows look at the instants only: a bend shorter than the
+#: instants' spacing went unseen until it reached the first ones, too late to slow down, and
+#: slow paths left by up to 2e-3 m with s_1 = 1 (docs/motion_quality.md, *The bends between
+#: the instants*). Derived from the joints' bounds, not a setting.
+REACH_CAP = True
 #: w4 damps the joint velocity beyond the elbow level's own move, ||qd - qd_e||^2, not the
 #: whole of it: with ||qd||^2 (weight 1 against lambda_3 = 10) the weighted form's elbow rose
 #: at 0.55-0.64 of its requested rate while the path ran (issue 13's suspect; X1 at 4 s: 1.335 m
@@ -179,6 +187,8 @@ class PredictiveIK:
     #: ik.preview 'blended' aims the first instants where the plan goes; the local method
     #: keeps (19)
     blends_preview = True
+    #: s_i capped by the bend on its interval (REACH_CAP); the local method as published
+    caps_reach = True
 
     def __init__(self, kin, robot: RobotConfig, ik: IKConfig, solver: SolverConfig,
                  instants=None):
@@ -272,6 +282,12 @@ class PredictiveIK:
         self._tau = self.horizon.tau
         self._Jm = kin.J[1:p + 1, :self.m, :]      # views: the kinematics writes them in place
         self._Jez = kin.Je[1:p + 1, 2, :]
+        # REACH_CAP: the bend of each instant's interval and the cap on its s_i
+        self._reach = REACH_CAP and self.caps_reach and r >= 2
+        self._J_inst = kin.J[1:p + 1]
+        self._bend = np.zeros((p, 3))
+        self._s_reach = np.ones(p)
+        self._caps = self._s_reach if self._reach else None
         self._elbow_rate = np.zeros(p)
         self._u = np.zeros(n)
         self._z_next = np.zeros((n, r))
@@ -503,6 +519,9 @@ class PredictiveIK:
         else:                        # (19): sigma0 + tau_i
             np.add(sig[0], self.horizon.tau, out=sig[1:])
         self._table.evaluate(sig, self._xdes, self._xd_des)
+        if self._reach:
+            self._table.normal_peaks(sig, self._bend)
+            kernels.reach_caps(self._J_inst, self._bend, self._qdd_max, self._s_reach)
         if m != 3:
             self._v[:, :3] = self._xd_des[1:]
         x_now = kin.x[0] if measured_tcp is None else measured_tcp
@@ -568,7 +587,7 @@ class PredictiveIK:
         qp, s_cap = self.qp, self.s_cap
         if self.hierarchical:
             return self._solve_hierarchical(s_cap, folded)
-        qp.set_scaling_cap(s_cap)
+        qp.set_scaling_cap(s_cap, self._caps)
         qp.weighted_cost()
         res = self.backend.solve(self.x, update_a=self._torque)
         self.cmd.status = res.status
@@ -576,7 +595,7 @@ class PredictiveIK:
 
     def _solve_hierarchical(self, s_cap: float, folded: bool) -> bool:
         """(20) by the null-space hierarchy (core/hierarchy.py); False if the task level fails."""
-        self.qp.set_scaling_cap(s_cap)
+        self.qp.set_scaling_cap(s_cap, self._caps)
         res = self.hierarchy.solve(self.x, folded)
         self.cmd.status = res.status
         return res.ok

@@ -556,9 +556,16 @@ class PredictiveQP:
         self._u1_lo[:] = self._in_lo
         self._u1_hi[:] = self._in_hi
 
-    def set_scaling_cap(self, s_max: float) -> None:
-        """Upper bound of every s_i (1 normally; ramps to 0 for a stop along the path)."""
-        self.data.u[self.nu:self.nv] = s_max
+    def set_scaling_cap(self, s_max: float, caps=None) -> None:
+        """Bound every s_i by s_max, and by caps[i] (p,) if given.
+
+        s_max is 1 normally and ramps to 0 for a stop along the path; caps are the bends'
+        (REACH_CAP in core/controller.py).
+        """
+        hi = self.data.u[self.nu:self.nv]
+        hi[:] = s_max
+        if caps is not None:
+            np.minimum(hi, caps, out=hi)
         self.data.l[self.nu:self.nv] = 0.0
 
     def set_cost(self, terms) -> None:

@@ -464,6 +464,63 @@ def predicted_correction(ec_gain, gain, tau, xd0, s, J0, qd0, out):
 
 
 @njit(**JIT)
+def pinv_reach(J, v, norm, qdd_max):
+    """Return a = min_j qdd_max_j / |w_j|, w = J^T (J J^T)^-1 v / norm (J's first 3 rows).
+
+    a is the TCP acceleration along the unit vector v / norm that the pseudo-inverse move
+    gives within the joints' acceleration bounds [m/s^2]; inf when J J^T is singular (or
+    w = 0).
+    """
+    n = J.shape[1]
+    a00 = a01 = a02 = a11 = a12 = a22 = 0.0
+    for j in range(n):
+        x, y, z = J[0, j], J[1, j], J[2, j]
+        a00 += x * x
+        a01 += x * y
+        a02 += x * z
+        a11 += y * y
+        a12 += y * z
+        a22 += z * z
+    # adjugate of the symmetric J J^T
+    c00, c01, c02 = a11 * a22 - a12 * a12, a02 * a12 - a01 * a22, a01 * a12 - a02 * a11
+    c11, c12, c22 = a00 * a22 - a02 * a02, a01 * a02 - a00 * a12, a00 * a11 - a01 * a01
+    det = a00 * c00 + a01 * c01 + a02 * c02
+    trace = a00 + a11 + a22
+    acc_max = np.inf
+    if det > 1e-12 * trace * trace * trace:
+        d0, d1, d2 = v[0] / (norm * det), v[1] / (norm * det), v[2] / (norm * det)
+        y0 = c00 * d0 + c01 * d1 + c02 * d2      # (J J^T)^-1 v / norm
+        y1 = c01 * d0 + c11 * d1 + c12 * d2
+        y2 = c02 * d0 + c12 * d1 + c22 * d2
+        for j in range(n):
+            w = abs(J[0, j] * y0 + J[1, j] * y1 + J[2, j] * y2)
+            if w * acc_max > qdd_max[j]:
+                acc_max = qdd_max[j] / w
+    return acc_max
+
+
+@njit(**JIT)
+def reach_caps(J, a_n, qdd_max, caps):
+    """Set caps[i] = min(1, sqrt(a_i / |a_n,i|)), the fastest rate for instant i's bend.
+
+    a_n,i is the path's largest normal acceleration per unit s^2 on instant i's interval (its
+    TCP acceleration there at the rate s is s^2 a_n,i), a_i the TCP acceleration along it that
+    the pseudo-inverse move at q_hat(tau_i) gives within the joints' bounds (pinv_reach).
+
+    Args:
+        J: (p, >= 3, n) task Jacobians at q_hat(tau_i); a_n: (p, 3) [m/s^2 at s = 1].
+        qdd_max: (n,) acceleration bounds [rad/s^2]; caps: (p,) out [-].
+    """
+    for i in range(a_n.shape[0]):
+        norm = np.sqrt(a_n[i, 0] ** 2 + a_n[i, 1] ** 2 + a_n[i, 2] ** 2)
+        caps[i] = 1.0
+        if norm > 1e-9:
+            reach = pinv_reach(J[i], a_n[i], norm, qdd_max)
+            if reach < norm:
+                caps[i] = np.sqrt(reach / norm)
+
+
+@njit(**JIT)
 def braking_correction(e, J, qdd_max, gain):
     """Write K_eff e over e in place, the CLIK term of (19) that the joints can brake from.
 
@@ -483,32 +540,9 @@ def braking_correction(e, J, qdd_max, gain):
         K_eff = |v_c| / |e| [1/s] (K when |e| = 0 or J J^T is singular).
     """
     norm = np.sqrt(e[0] * e[0] + e[1] * e[1] + e[2] * e[2])
-    n = J.shape[1]
-    a00 = a01 = a02 = a11 = a12 = a22 = 0.0
-    for j in range(n):
-        x, y, z = J[0, j], J[1, j], J[2, j]
-        a00 += x * x
-        a01 += x * y
-        a02 += x * z
-        a11 += y * y
-        a12 += y * z
-        a22 += z * z
-    # adjugate of the symmetric J J^T
-    c00, c01, c02 = a11 * a22 - a12 * a12, a02 * a12 - a01 * a22, a01 * a12 - a02 * a11
-    c11, c12, c22 = a00 * a22 - a02 * a02, a01 * a02 - a00 * a12, a00 * a11 - a01 * a01
-    det = a00 * c00 + a01 * c01 + a02 * c02
-    trace = a00 + a11 + a22
     k_eff = gain
-    if norm > 0.0 and det > 1e-12 * trace * trace * trace:
-        d0, d1, d2 = e[0] / (norm * det), e[1] / (norm * det), e[2] / (norm * det)
-        y0 = c00 * d0 + c01 * d1 + c02 * d2      # (J J^T)^-1 e / |e|
-        y1 = c01 * d0 + c11 * d1 + c12 * d2
-        y2 = c02 * d0 + c12 * d1 + c22 * d2
-        acc_max = np.inf
-        for j in range(n):
-            w = abs(J[0, j] * y0 + J[1, j] * y1 + J[2, j] * y2)
-            if w * acc_max > qdd_max[j]:
-                acc_max = qdd_max[j] / w
+    acc_max = pinv_reach(J, e, norm, qdd_max) if norm > 0.0 else np.inf
+    if acc_max < np.inf:
         e0 = acc_max / (gain * gain)
         if norm > e0:
             k_eff = np.sqrt(2.0 * acc_max * (norm - 0.5 * e0)) / norm

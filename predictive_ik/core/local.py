@@ -26,6 +26,8 @@ class LocalIK(PredictiveIK):
     limits_torque = False
     #: and previews as (19) (ik.preview 'blended' aside)
     blends_preview = False
+    #: and leaves s uncapped by the bends ahead (REACH_CAP)
+    caps_reach = False
 
     def __init__(self, kin, robot: RobotConfig, ik: IKConfig, solver: SolverConfig):
         super().__init__(kin, robot, ik, solver, instants=[ik.period])

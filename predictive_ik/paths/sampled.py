@@ -83,6 +83,7 @@ class SampledTrajectory:
         self._basis = np.ascontiguousarray(np.concatenate([c, d / self.h, dd / self.h ** 2],
                                                           axis=1))   # (6 powers, 18)
         self._no_xdd = np.zeros((0, 3))
+        self._normal, self._peaks = _normal_table(xd, xdd)
 
     # ------------------------------------------------------------------ hot path
     def evaluate(self, sigmas: np.ndarray, out_x: np.ndarray, out_xd: np.ndarray,
@@ -90,6 +91,16 @@ class SampledTrajectory:
         """Write x, x', x'' at ``sigmas`` (k,) [s] into (k, 3) arrays; allocation-free."""
         _hermite(self._table, 1.0 / self.h, self.intervals, self._basis, sigmas, out_x, out_xd,
                  self._no_xdd if out_xdd is None else out_xdd, out_xdd is not None)
+
+    def normal_peaks(self, sigmas: np.ndarray, out: np.ndarray) -> None:
+        """Write the largest normal acceleration on each [sigma_i, sigma_i+1] into out[i].
+
+        The normal part x''_n = x'' - (x'' . x') x' / |x'|^2 of the knot with the largest |x''_n|
+        among the knots from floor(sigma_i / h) to ceil(sigma_i+1 / h) [m/s^2 at s = 1; at the
+        rate s the TCP's is s^2 x''_n]; a range-maximum table built once makes it O(1) an
+        interval. sigmas (k + 1,) non-decreasing [s], out (k, 3); allocation-free.
+        """
+        _range_peaks(self._peaks, self._normal, 1.0 / self.h, self.intervals, sigmas, out)
 
     # ------------------------------------------------------------------ the exact trajectory
     @property
@@ -148,3 +159,46 @@ def _hermite(table, inv_h, intervals, basis, sigmas, out_x, out_xd, out_xdd, wan
                 out_xd[i, a] += wd * g
                 if want_xdd:
                     out_xdd[i, a] += wdd * g
+
+
+def _normal_table(xd: np.ndarray, xdd: np.ndarray):
+    """Return the knots' normal accelerations (N + 1, 3) and their range-maximum table.
+
+    peaks[k, j] is the knot of largest |x''_n| among j .. j + 2^k - 1 (clipped at N), so the
+    maximum over j0 .. j1 is the larger of peaks[k, j0] and peaks[k, j1 - 2^k + 1] with
+    2^k <= j1 - j0 + 1 < 2^(k + 1).
+    """
+    speed2 = np.einsum('ij,ij->i', xd, xd)
+    along = np.einsum('ij,ij->i', xdd, xd) / np.where(speed2 > 0.0, speed2, 1.0)
+    normal = np.ascontiguousarray(xdd - along[:, None] * xd)
+    normal[speed2 <= 0.0] = 0.0      # at rest the path does not bend the TCP's motion
+    mag = np.einsum('ij,ij->i', normal, normal)
+    count = mag.shape[0]
+    levels = max(1, int(np.floor(np.log2(count))) + 1)
+    peaks = np.zeros((levels, count), dtype=np.int64)
+    peaks[0] = np.arange(count)
+    for k in range(1, levels):
+        half = 1 << (k - 1)
+        a = peaks[k - 1]
+        b = np.concatenate([a[half:], a[-1:].repeat(half)])
+        peaks[k] = np.where(mag[b] > mag[a], b, a)
+    return normal, peaks
+
+
+@njit(cache=True, nogil=True)
+def _range_peaks(peaks, normal, inv_h, intervals, sigmas, out):
+    """out[i] = normal[argmax |normal| over the knots of [sigmas[i], sigmas[i + 1]]]."""
+    for i in range(out.shape[0]):
+        j0 = int(np.floor(min(max(sigmas[i] * inv_h, 0.0), float(intervals))))
+        j1 = int(np.ceil(min(max(sigmas[i + 1] * inv_h, 0.0), float(intervals))))
+        if j1 < j0:
+            j0, j1 = j1, j0
+        k = 0
+        while (2 << k) <= j1 - j0 + 1:
+            k += 1
+        a, b = peaks[k, j0], peaks[k, j1 - (1 << k) + 1]
+        ma = normal[a, 0] ** 2 + normal[a, 1] ** 2 + normal[a, 2] ** 2
+        mb = normal[b, 0] ** 2 + normal[b, 1] ** 2 + normal[b, 2] ** 2
+        best = b if mb > ma else a
+        for c in range(3):
+            out[i, c] = normal[best, c]
