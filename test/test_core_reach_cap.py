@@ -61,22 +61,36 @@ def test_a_circle_bends_by_v2_over_r():
     assert np.linalg.norm(out[0]) == pytest.approx(v_max ** 2 / 0.25, rel=1e-6)
 
 
-def test_reach_caps_against_the_pseudo_inverse():
-    p, n = 4, 9
+def _reach(J, v, qdd_max):
+    """Return the TCP acceleration along v of the pseudo-inverse move at the bounds."""
+    w = np.linalg.pinv(J[:3]) @ (v / np.linalg.norm(v))
+    return np.min(qdd_max / np.abs(w))
+
+
+@pytest.mark.parametrize('s_now', [1.0, 0.6, 0.2])
+def test_reach_caps_against_brute_force(s_now):
+    p, n = 5, 9
     J = RNG.normal(size=(p, 6, n))
-    a_n = RNG.normal(size=(p, 3)) * np.array([[1.0], [30.0], [300.0], [0.0]])
+    a_n = RNG.normal(size=(p, 3)) * np.array([[1.0], [30.0], [300.0], [0.0], [60.0]])
+    xd = RNG.normal(size=(p, 3))
+    tau = np.array([0.001, 0.00719, 0.02575, 0.05669, 0.1])
     qdd_max = RNG.uniform(5.0, 15.0, n)
-    caps = np.zeros(p)
-    kernels.reach_caps(J, a_n, qdd_max, caps)
+    caps, brake = np.zeros(p), np.zeros(p)
+    kernels.reach_caps(J, a_n, xd, tau, s_now, qdd_max, brake, caps)
+    c, b = np.ones(p), np.zeros(p)
     for i in range(p):
+        b[i] = _reach(J[i], xd[i], qdd_max) / np.linalg.norm(xd[i])
         norm = np.linalg.norm(a_n[i])
-        if norm == 0.0:
-            assert caps[i] == 1.0
-            continue
-        w = np.linalg.pinv(J[i, :3]) @ (a_n[i] / norm)
-        reach = np.min(qdd_max / np.abs(w))
-        assert caps[i] == pytest.approx(min(1.0, np.sqrt(reach / norm)), rel=1e-9)
-    assert caps[0] == 1.0 and caps[2] < 1.0      # a gentle bend is free, a tight one is not
+        if norm > 0.0:
+            reach = _reach(J[i], a_n[i], qdd_max)
+            c[i] = min(1.0, np.sqrt(reach / norm))
+            b[i] *= max(0.0, 1.0 - s_now ** 2 * norm / reach)
+    for i in range(p - 2, -1, -1):        # the bends ahead, braked back
+        c[i] = min(c[i], c[i + 1] + b[i] * (tau[i + 1] - tau[i]))
+    want = np.minimum(1.0, np.maximum(c, s_now - b * tau))
+    np.testing.assert_allclose(caps, want, rtol=1e-9)
+    assert np.any(want < 1.0)                         # a bend binds
+    assert s_now < 1.0 or np.any(c < want)           # and at s = 1 the floor acts
 
 
 @pytest.mark.parametrize('formulation', ['weighted', 'hierarchical'])

@@ -65,13 +65,15 @@ JERK_SCALED_PREVIEW = True
 #: braking_correction). (19) assumes the inner loop follows the correction (Section III-B); a
 #: large error asked speeds it could not brake from, and the TCP swung through the path.
 BRAKING_CORRECTION = True
-#: r >= 2: each s_i is capped by the bend on its interval of the preview, s_i <= sqrt(a_i /
-#: |x''_n|), |x''_n| the path's largest normal acceleration there (SampledTrajectory.
-#: normal_peaks), a_i what the pseudo-inverse move gives along it at q_hat(tau_i)
-#: (kernels.reach_caps). The task rows look at the instants only: a bend shorter than the
-#: instants' spacing went unseen until it reached the first ones, too late to slow down, and
-#: slow paths left by up to 2e-3 m with s_1 = 1 (docs/motion_quality.md, *The bends between
-#: the instants*). Derived from the joints' bounds, not a setting.
+#: r >= 2: each s_i is capped by the bends ahead, so that the plan slows down for a bend in time
+#: (kernels.reach_caps): the bend on instant i's interval of the preview (its largest normal
+#: acceleration |x''_n|, SampledTrajectory.normal_peaks) allows s <= sqrt(a_i / |x''_n|), a_i
+#: what the pseudo-inverse move at q_hat(tau_i) gives along it; the caps are braked back from
+#: the later instants at the rate the joints' remaining share gives along the path. The task
+#: rows look at the instants only: a bend shorter than their spacing went unseen until it
+#: reached the first ones, too late to slow down, and slow paths left by up to 2e-3 m with
+#: s_1 = 1 (docs/motion_quality.md, *The bends between the instants*). Derived from the
+#: joints' bounds, not a setting.
 REACH_CAP = True
 #: w4 damps the joint velocity beyond the elbow level's own move, ||qd - qd_e||^2, not the
 #: whole of it: with ||qd||^2 (weight 1 against lambda_3 = 10) the weighted form's elbow rose
@@ -287,6 +289,7 @@ class PredictiveIK:
         self._J_inst = kin.J[1:p + 1]
         self._bend = np.zeros((p, 3))
         self._s_reach = np.ones(p)
+        self._brake_rate = np.zeros(p)
         self._caps = self._s_reach if self._reach else None
         self._elbow_rate = np.zeros(p)
         self._u = np.zeros(n)
@@ -521,7 +524,8 @@ class PredictiveIK:
         self._table.evaluate(sig, self._xdes, self._xd_des)
         if self._reach:
             self._table.normal_peaks(sig, self._bend)
-            kernels.reach_caps(self._J_inst, self._bend, self._qdd_max, self._s_reach)
+            kernels.reach_caps(self._J_inst, self._bend, self._xd_des[1:], self._tau,
+                               self.cmd.s, self._qdd_max, self._brake_rate, self._s_reach)
         if m != 3:
             self._v[:, :3] = self._xd_des[1:]
         x_now = kin.x[0] if measured_tcp is None else measured_tcp

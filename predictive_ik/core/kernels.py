@@ -500,24 +500,44 @@ def pinv_reach(J, v, norm, qdd_max):
 
 
 @njit(**JIT)
-def reach_caps(J, a_n, qdd_max, caps):
-    """Set caps[i] = min(1, sqrt(a_i / |a_n,i|)), the fastest rate for instant i's bend.
+def reach_caps(J, a_n, xd, tau, s_now, qdd_max, brake, caps):
+    """Set caps[i], the fastest rate at tau_i from which every later bend can be taken.
 
-    a_n,i is the path's largest normal acceleration per unit s^2 on instant i's interval (its
-    TCP acceleration there at the rate s is s^2 a_n,i), a_i the TCP acceleration along it that
-    the pseudo-inverse move at q_hat(tau_i) gives within the joints' bounds (pinv_reach).
+    The bend of instant i's interval allows c_i = min(1, sqrt(a_i / |a_n,i|)): a_n,i is the
+    path's largest normal acceleration per unit s^2 there (at the rate s the TCP's is
+    s^2 a_n,i), a_i the TCP acceleration along it that the pseudo-inverse move at
+    q_hat(tau_i) gives within the joints' bounds (pinv_reach). The bend at the applied s
+    takes the share s^2 |a_n,i| / a_i of those bounds, and braking along the path the rest:
+    s falls at most at b_i = a_t,i max(0, 1 - s^2 |a_n,i| / a_i) / |x'_i| [1/s], a_t,i the
+    reach along x'(sigma_i). Then, backwards from the last instant,
+
+        caps[i] = max(min(c_i, caps[i + 1] + b_i (tau_i+1 - tau_i)), s - b_i tau_i):
+
+    every bend ahead braked back to tau_i, and never a fall of s faster than braking gives.
 
     Args:
         J: (p, >= 3, n) task Jacobians at q_hat(tau_i); a_n: (p, 3) [m/s^2 at s = 1].
-        qdd_max: (n,) acceleration bounds [rad/s^2]; caps: (p,) out [-].
+        xd: (p, 3) x'(sigma_i) [m/s at s = 1]; tau: (p,) [s]; s_now: the applied s.
+        qdd_max: (n,) acceleration bounds [rad/s^2]; brake: (p,) scratch b_i [1/s];
+        caps: (p,) out [-].
     """
-    for i in range(a_n.shape[0]):
-        norm = np.sqrt(a_n[i, 0] ** 2 + a_n[i, 1] ** 2 + a_n[i, 2] ** 2)
+    p = a_n.shape[0]
+    for i in range(p):
         caps[i] = 1.0
+        brake[i] = np.inf
+        speed = np.sqrt(xd[i, 0] ** 2 + xd[i, 1] ** 2 + xd[i, 2] ** 2)
+        if speed > 1e-9:
+            brake[i] = pinv_reach(J[i], xd[i], speed, qdd_max) / speed
+        norm = np.sqrt(a_n[i, 0] ** 2 + a_n[i, 1] ** 2 + a_n[i, 2] ** 2)
         if norm > 1e-9:
             reach = pinv_reach(J[i], a_n[i], norm, qdd_max)
             if reach < norm:
                 caps[i] = np.sqrt(reach / norm)
+            brake[i] *= max(0.0, 1.0 - s_now * s_now * norm / reach)
+    for i in range(p - 2, -1, -1):
+        caps[i] = min(caps[i], caps[i + 1] + brake[i] * (tau[i + 1] - tau[i]))
+    for i in range(p):
+        caps[i] = min(1.0, max(caps[i], s_now - brake[i] * tau[i]))
 
 
 @njit(**JIT)
