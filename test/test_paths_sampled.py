@@ -79,10 +79,14 @@ def test_pickled_table_leaves_work_arrays_behind_and_evaluates_the_same():
     sampled = SampledTrajectory(traj)            # sampling 2001 knots filled the work arrays
     fresh = len(pickle.dumps(Trajectory(path_x1(), 2.0)))          # never evaluated
     copy = pickle.loads(pickle.dumps(sampled))
-    assert len(pickle.dumps(sampled)) < fresh + sampled._table.nbytes + 4096
+    tables = sampled._table.nbytes + sampled._normal.nbytes + sampled._peaks.nbytes
+    assert len(pickle.dumps(sampled)) < fresh + tables + 4096
     sig = np.array([0.1, 0.7, 1.3, 1.99])
     out = [np.zeros((4, 3)) for _ in range(4)]
     sampled.evaluate(sig, out[0], out[1])
     copy.evaluate(sig, out[2], out[3])
+    np.testing.assert_array_equal(out[0], out[2])
+    sampled.normal_peaks(sig, out[0][:3])
+    copy.normal_peaks(sig, out[2][:3])
     np.testing.assert_array_equal(out[0], out[2])
     np.testing.assert_array_equal(copy.exact.x(sig), traj.x(sig))

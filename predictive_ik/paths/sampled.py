@@ -175,8 +175,8 @@ def _normal_table(xd: np.ndarray, xdd: np.ndarray):
     mag = np.einsum('ij,ij->i', normal, normal)
     count = mag.shape[0]
     levels = max(1, int(np.floor(np.log2(count))) + 1)
-    peaks = np.zeros((levels, count), dtype=np.int64)
-    peaks[0] = np.arange(count)
+    peaks = np.zeros((levels, count), dtype=np.int32)
+    peaks[0] = np.arange(count, dtype=np.int32)
     for k in range(1, levels):
         half = 1 << (k - 1)
         a = peaks[k - 1]
