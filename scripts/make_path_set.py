@@ -316,6 +316,18 @@ def holdout_entries():
 HOLDOUT2_SPEEDS = (1.5, 0.35)
 
 
+def _timed_by_speed(shapes):
+    """Return entries() rows of (name, comment, points, pert): T_tot = L / v, HOLDOUT2_SPEEDS."""
+    from predictive_ik.paths import SplinePath
+    out = []
+    for name, comment, pts, pert in shapes:
+        pts = np.round(np.asarray(pts, dtype=float), DECIMALS)
+        length = SplinePath(pts).length
+        t_tot = tuple(round(length / v, 1) for v in HOLDOUT2_SPEEDS)
+        out.append((name, comment, pts, t_tot, pert))
+    return out
+
+
 def holdout2_entries():
     """Return the second held-out set (stop 24), as entries(): ten shapes of other kinds.
 
@@ -324,7 +336,6 @@ def holdout2_entries():
     pattern, a pick-and-place arch, a gentle wave and random splines of seeds 8-11. T_tot by
     HOLDOUT2_SPEEDS from each path's length, not from any run.
     """
-    from predictive_ik.paths import SplinePath
     h = [('trefoil', 'trefoil knot, loops 0.38 x 0.35 m in y-z, crossings 0.07 m deep in x',
           trefoil((0.3, -0.25, 1.3), 0.07), 'shift'),
          ('lissajous', '3:2 Lissajous curve 0.5 x 0.4 m in the plane x = 0.4',
@@ -341,13 +352,7 @@ def holdout2_entries():
           wave((0.05, -0.5, 1.4), (0.55, 0.1, 1.4), 0.05, 3), 'shift')]
     h += [(f'spline{k}', f'random smooth spline, 8 points (seed {k})', random_spline(k),
            'points') for k in (8, 9, 10, 11)]
-    out = []
-    for name, comment, pts, pert in h:
-        pts = np.round(np.asarray(pts, dtype=float), DECIMALS)
-        length = SplinePath(pts).length
-        t_tot = tuple(round(length / v, 1) for v in HOLDOUT2_SPEEDS)
-        out.append((name, comment, pts, t_tot, pert))
-    return out
+    return _timed_by_speed(h)
 
 
 def holdout3_entries():
@@ -358,7 +363,6 @@ def holdout3_entries():
     reach, depth strokes, a reversal, a near-corner and two longer random splines (seeds 12,
     13). T_tot by HOLDOUT2_SPEEDS from each path's length, not from any run.
     """
-    from predictive_ik.paths import SplinePath
     y, z, x = (0, 1, 0), (0, 0, 1), (1, 0, 0)
     h = [('rose', 'three-petal rose r = 0.2 cos 3t m in the plane x = 0.35, tips of radius '
           '0.02 m', polar((0.35, -0.25, 1.3), y, z, lambda t: 0.2 * np.cos(3 * t), 360),
@@ -387,13 +391,7 @@ def holdout3_entries():
                             [(-0.2, 0.2), (-0.2, -0.2), (0.2, -0.2)], 0.005), 'shift')]
     h += [(f'spline{k}', f'random smooth spline, 12 points (seed {k})',
            random_spline(k, n=12), 'points') for k in (12, 13)]
-    out = []
-    for name, comment, pts, pert in h:
-        pts = np.round(np.asarray(pts, dtype=float), DECIMALS)
-        length = SplinePath(pts).length
-        t_tot = tuple(round(length / v, 1) for v in HOLDOUT2_SPEEDS)
-        out.append((name, comment, pts, t_tot, pert))
-    return out
+    return _timed_by_speed(h)
 
 
 HOLDOUT3_HEADER = """\
