@@ -533,7 +533,8 @@ def reach_caps(J, a_n, xd, tau, s_now, qdd_max, brake, caps):
             reach = pinv_reach(J[i], a_n[i], norm, qdd_max)
             if reach < norm:
                 caps[i] = np.sqrt(reach / norm)
-            brake[i] *= max(0.0, 1.0 - s_now * s_now * norm / reach)
+            if brake[i] < np.inf:       # at rest (x' = 0) the fall of s is not bounded
+                brake[i] *= max(0.0, 1.0 - s_now * s_now * norm / reach)
     for i in range(p - 2, -1, -1):
         caps[i] = min(caps[i], caps[i + 1] + brake[i] * (tau[i + 1] - tau[i]))
     for i in range(p):
