@@ -1,10 +1,11 @@
-"""The cap on s_i from the bend on its interval (REACH_CAP, core/controller.py).
+"""The caps on s_i from the bends ahead (REACH_CAP, core/controller.py).
 
-s_i <= sqrt(a_i / |x''_n|): |x''_n| is the path's largest normal acceleration on instant i's
-interval of the preview (SampledTrajectory.normal_peaks, a range-maximum table over the
-knots), a_i the TCP acceleration along it that the pseudo-inverse move gives within the
-joints' bounds (kernels.pinv_reach). Checked against brute force, then on a case of the path
-set whose bends are shorter than the instants' spacing.
+The bend of instant i's interval allows s <= sqrt(a_i / |x''_n|): |x''_n| is the path's
+largest normal acceleration on that interval of the preview (SampledTrajectory.normal_peaks,
+a range-maximum table over the knots), a_i the TCP acceleration along it that the
+pseudo-inverse move gives within the joints' bounds (kernels.pinv_reach); the caps are then
+braked back from the later instants (kernels.reach_caps). Checked against brute force, then
+on a case of the path set whose bends are shorter than the instants' spacing.
 """
 import numpy as np
 import pytest
@@ -120,7 +121,7 @@ def test_the_local_method_has_no_cap():
 def test_a_slow_path_slows_for_its_crests_in_time(formulation, without, monkeypatch):
     """X2 at 4 s (the path set's slow X2): the crests are shorter than the instants' spacing.
 
-    Measured, nominal path: e_max 1.3e-4 / 2.7e-5 m (weighted / hierarchical) with the caps,
+    Measured, nominal path: e_max 9.7e-5 / 2.6e-5 m (weighted / hierarchical) with the caps,
     3.4e-4 / 5.7e-5 m without (s_1 = 1 until the crest reached the first instants).
     """
     cfg = CFG.with_ik(formulation=formulation)

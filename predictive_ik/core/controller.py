@@ -284,13 +284,12 @@ class PredictiveIK:
         self._tau = self.horizon.tau
         self._Jm = kin.J[1:p + 1, :self.m, :]      # views: the kinematics writes them in place
         self._Jez = kin.Je[1:p + 1, 2, :]
-        # REACH_CAP: the bend of each instant's interval and the cap on its s_i
-        self._reach = REACH_CAP and self.caps_reach and r >= 2
-        self._J_inst = kin.J[1:p + 1]
+        # REACH_CAP: the bend of each instant's interval and the cap on its s_i (None: uncapped)
         self._bend = np.zeros((p, 3))
         self._s_reach = np.ones(p)
         self._brake_rate = np.zeros(p)
-        self._caps = self._s_reach if self._reach else None
+        self._caps = self._s_reach if REACH_CAP and self.caps_reach and r >= 2 else None
+        self._xd_inst = self._xd_des[1:]            # x'(sigma_i), a view
         self._elbow_rate = np.zeros(p)
         self._u = np.zeros(n)
         self._z_next = np.zeros((n, r))
@@ -522,10 +521,10 @@ class PredictiveIK:
         else:                        # (19): sigma0 + tau_i
             np.add(sig[0], self.horizon.tau, out=sig[1:])
         self._table.evaluate(sig, self._xdes, self._xd_des)
-        if self._reach:
+        if self._caps is not None:     # pinv_reach reads J's position rows: _Jm for m = 3, 6
             self._table.normal_peaks(sig, self._bend)
-            kernels.reach_caps(self._J_inst, self._bend, self._xd_des[1:], self._tau,
-                               self.cmd.s, self._qdd_max, self._brake_rate, self._s_reach)
+            kernels.reach_caps(self._Jm, self._bend, self._xd_inst, self._tau, self.cmd.s,
+                               self._qdd_max, self._brake_rate, self._s_reach)
         if m != 3:
             self._v[:, :3] = self._xd_des[1:]
         x_now = kin.x[0] if measured_tcp is None else measured_tcp
